@@ -1,0 +1,68 @@
+"""The ``rehab`` console script.
+
+``rehab run``     the whole system on one machine: backend + simulated devices
+``rehab serve``   the backend only
+``rehab device``  one device node (simulated)
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import time
+
+from hardware.node import cli as device_cli
+
+__all__ = ["main"]
+
+
+def _serve(args: argparse.Namespace) -> int:
+    import uvicorn
+
+    from backend.app import create_app
+
+    print(f"Rehab console: http://{args.host}:{args.port}", flush=True)
+    uvicorn.run(create_app(), host=args.host, port=args.port, log_level="info", ws="websockets")
+    return 0
+
+
+def _run(args: argparse.Namespace) -> int:
+    """Start the simulated devices as their own processes, then serve the backend."""
+    children = []
+    site = os.environ.get("REHAB_SITE", "demo")
+    for kind, device_id in (("pneumatic", "rig-1"),):
+        cmd = [sys.executable, "-m", "hardware.node", "--kind", kind, "--id", device_id, "--site", site]
+        children.append(subprocess.Popen(cmd))
+    try:
+        return _serve(args)
+    finally:
+        for child in children:
+            child.terminate()
+        deadline = time.monotonic() + 3
+        for child in children:
+            try:
+                child.wait(timeout=max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                child.kill()
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="rehab", description="Rehab console")
+    sub = parser.add_subparsers(dest="command", required=True)
+    for name, help_text in (("run", "backend and simulated devices on this machine"), ("serve", "backend only")):
+        p = sub.add_parser(name, help=help_text)
+        p.add_argument("--host", default="127.0.0.1")
+        p.add_argument("--port", type=int, default=8000)
+    device_cli.add_arguments(sub.add_parser("device", help="run one simulated device node"))
+    args = parser.parse_args(argv)
+    if args.command == "run":
+        return _run(args)
+    if args.command == "serve":
+        return _serve(args)
+    return device_cli.run(args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

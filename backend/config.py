@@ -1,0 +1,54 @@
+"""Settings of a backend node, from environment variables (prefix ``REHAB_``).
+
+Defaults are the embedded set-up: the backend's own Zenoh session is a router
+listening on loopback, the site is ``demo``.  Scaling out is configuration
+only: ``REHAB_ZENOH_MODE=client`` / ``peer`` with ``REHAB_ZENOH_CONNECT`` naming
+the clinic's ``zenohd`` routers.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from hardware.zenoh_config import DEFAULT_ROUTER_ENDPOINT
+
+__all__ = ["Settings"]
+
+
+def _split(value: str) -> list[str]:
+    return [part.strip() for part in value.split(",") if part.strip()]
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Backend settings; :meth:`from_env` reads them from ``REHAB_*`` variables."""
+
+    site: str = "demo"
+    zenoh_mode: str = "router"
+    zenoh_listen: list[str] = field(default_factory=lambda: [DEFAULT_ROUTER_ENDPOINT])
+    zenoh_connect: list[str] = field(default_factory=list)
+    frontend_dir: Path = Path(__file__).resolve().parent.parent / "frontend" / "dist"
+    rig_profile: str = "seed-002"
+    # A device whose state frames stop for this long faults its session.
+    link_timeout_s: float = 0.5
+
+    @classmethod
+    def from_env(cls, **overrides) -> "Settings":
+        env = os.environ
+        values: dict = {}
+        if "REHAB_SITE" in env:
+            values["site"] = env["REHAB_SITE"]
+        if "REHAB_ZENOH_MODE" in env:
+            values["zenoh_mode"] = env["REHAB_ZENOH_MODE"]
+        if "REHAB_ZENOH_LISTEN" in env:
+            values["zenoh_listen"] = _split(env["REHAB_ZENOH_LISTEN"])
+        if "REHAB_ZENOH_CONNECT" in env:
+            values["zenoh_connect"] = _split(env["REHAB_ZENOH_CONNECT"])
+        if "REHAB_FRONTEND_DIR" in env:
+            values["frontend_dir"] = Path(env["REHAB_FRONTEND_DIR"])
+        if "REHAB_RIG_PROFILE" in env:
+            values["rig_profile"] = env["REHAB_RIG_PROFILE"]
+        values.update(overrides)
+        return cls(**values)

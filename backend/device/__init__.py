@@ -1,0 +1,1 @@
+"""Devices known to this backend, tracked by Zenoh liveliness."""

@@ -1,0 +1,108 @@
+"""Track device nodes by Zenoh liveliness and fetch their ``info``.
+
+A node's liveliness token appears when it starts and disappears when it stops
+or its link is lost; the registry follows the tokens (with history, so nodes
+that were up before the backend are seen too) and asks each new node for its
+kind, parameters and hard limits.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import threading
+import time
+from dataclasses import dataclass, field
+
+import zenoh
+
+from hardware.protocol import keys
+
+__all__ = ["DeviceRecord", "DeviceRegistry"]
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class DeviceRecord:
+    """What the backend knows of one device."""
+
+    id: str
+    site: str
+    online: bool = False
+    kind: str | None = None
+    info: dict = field(default_factory=dict)
+    busy_session_id: str | None = None
+    last_change_utc: float = field(default_factory=time.time)
+
+    @property
+    def period_s(self) -> float | None:
+        return self.info.get("period_s")
+
+
+class DeviceRegistry:
+    """The devices of one site, kept current from liveliness tokens."""
+
+    def __init__(self, session: zenoh.Session, site: str, info_timeout_s: float = 2.0):
+        self._session = session
+        self.site = site
+        self.info_timeout_s = info_timeout_s
+        self._devices: dict[str, DeviceRecord] = {}
+        self._lock = threading.Lock()
+        self._subscriber = None
+
+    def start(self) -> None:
+        self._subscriber = self._session.liveliness().declare_subscriber(
+            keys.devices_wildcard(self.site, "alive"), self._on_token, history=True
+        )
+
+    def _on_token(self, sample: zenoh.Sample) -> None:
+        try:
+            _site, device_id, _topic = keys.parse_device_key(str(sample.key_expr))
+        except ValueError:
+            return
+        online = sample.kind == zenoh.SampleKind.PUT
+        with self._lock:
+            record = self._devices.setdefault(device_id, DeviceRecord(device_id, self.site))
+            record.online = online
+            record.last_change_utc = time.time()
+        log.info("device %s %s", device_id, "online" if online else "offline")
+        if online:
+            # A query from inside a Zenoh callback would wait on that same callback thread.
+            threading.Thread(target=self.refresh_info, args=(device_id,), daemon=True).start()
+
+    def query_info(self, device_id: str) -> dict | None:
+        """Ask a node for its info now; ``None`` if it does not answer in time."""
+        replies = self._session.get(
+            keys.device_key(self.site, device_id, "info"), timeout=self.info_timeout_s
+        )
+        for reply in replies:
+            if reply.ok is not None:
+                try:
+                    return json.loads(reply.ok.payload.to_bytes())
+                except ValueError:
+                    log.warning("device %s sent unreadable info", device_id)
+        return None
+
+    def refresh_info(self, device_id: str) -> dict | None:
+        """Query a node's info and store it in its record."""
+        info = self.query_info(device_id)
+        if info is not None:
+            with self._lock:
+                record = self._devices.setdefault(device_id, DeviceRecord(device_id, self.site))
+                record.info = info
+                record.kind = info.get("kind")
+        return info
+
+    def get(self, device_id: str) -> DeviceRecord | None:
+        with self._lock:
+            return self._devices.get(device_id)
+
+    def list(self) -> list[DeviceRecord]:
+        with self._lock:
+            return sorted(self._devices.values(), key=lambda d: d.id)
+
+    def set_busy(self, device_id: str, session_id: str | None) -> None:
+        with self._lock:
+            if device_id in self._devices:
+                self._devices[device_id].busy_session_id = session_id

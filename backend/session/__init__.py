@@ -1,0 +1,1 @@
+"""Controller sessions: a therapist's run of one device in one mode."""

@@ -1,0 +1,269 @@
+"""The real-time part of a session: one thread closing the loop at the device period.
+
+The thread is woken by each state frame from the device (so the command that
+answers state ``n`` reaches the device inside period ``n``, as seed 002's
+discrete model assumes) and watches a monotonic clock: an interval between
+frames that is off the period is a period error, a command that leaves after
+the device's waiting window is a missed deadline, and no valid state frame for
+``link_timeout_s`` is a lost link that faults the session.
+
+Nothing here runs on the web event loop; the views read the telemetry buffer
+and the stats under their locks.
+"""
+
+from __future__ import annotations
+
+import enum
+import logging
+import math
+import queue
+import threading
+import time
+import zlib
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+import zenoh
+
+from backend.session.admittance import AdmittanceController
+from backend.session.telemetry import TelemetryBuffer
+from backend.session.trajectory import Trajectory
+from hardware.plants.pneumatic_cylinder import CylinderGeometry, stiffness_from_pressures
+from hardware.protocol import keys
+from hardware.protocol.frames import (
+    CommandFrame,
+    EstopAction,
+    EstopFrame,
+    StateFlags,
+    StateFrame,
+    encode,
+)
+from hardware.protocol.schemas import COMMAND_SCHEMAS, STATE_SCHEMAS
+from hardware.protocol.validate import FrameValidator
+
+__all__ = ["SessionState", "LoopStats", "SessionRunner"]
+
+log = logging.getLogger(__name__)
+
+
+class SessionState(str, enum.Enum):
+    STARTING = "starting"
+    RUNNING = "running"
+    STOPPED = "stopped"
+    ESTOPPED = "estopped"
+    FAULTED = "faulted"
+
+    @property
+    def finished(self) -> bool:
+        return self in (SessionState.STOPPED, SessionState.ESTOPPED, SessionState.FAULTED)
+
+
+@dataclass
+class LoopStats:
+    """Timing and validity counters of a session's loop."""
+
+    frames: int = 0
+    commands: int = 0
+    missed_deadlines: int = 0
+    u_c_clipped: int = 0
+    period_errors_s: deque = field(default_factory=lambda: deque(maxlen=300_000))
+    command_latency_s: deque = field(default_factory=lambda: deque(maxlen=300_000))
+
+    def percentile_s(self, values: deque, q: float) -> float | None:
+        if not values:
+            return None
+        return float(np.percentile(np.abs(np.fromiter(values, float)), q))
+
+
+class SessionRunner:
+    """Run the pneumatic rig's admittance loop for one session.
+
+    Parameters
+    ----------
+    session : zenoh.Session
+        The backend's Zenoh session.
+    site, device_id : str
+    period_s : float
+        The device's control period (from its info).
+    controller : AdmittanceController
+    trajectory : Trajectory
+    geometry : CylinderGeometry
+        For the actuator stiffness of eq. 7 from the measured pressures.
+    session_id : str
+        Its CRC-32 tags the command frames so the device knows whose they are.
+    link_timeout_s : float
+        No valid state frame for this long faults the session.
+    command_window_fraction : float
+        The device waits this share of the period for a command (its
+        ``command_wait_fraction``); a later command is a missed deadline.
+    """
+
+    def __init__(
+        self,
+        *,
+        session: zenoh.Session,
+        site: str,
+        device_id: str,
+        period_s: float,
+        controller: AdmittanceController,
+        trajectory: Trajectory,
+        geometry: CylinderGeometry,
+        session_id: str,
+        link_timeout_s: float = 0.5,
+        command_window_fraction: float = 0.5,
+        on_finish=None,
+    ):
+        self.zenoh = session
+        self.site = site
+        self.device_id = device_id
+        self.period_s = period_s
+        self.controller = controller
+        self.trajectory = trajectory
+        self.geometry = geometry
+        self.session_tag = zlib.crc32(session_id.encode())
+        self.link_timeout_s = max(link_timeout_s, 5 * period_s)
+        self.command_window_s = command_window_fraction * period_s
+        self.on_finish = on_finish
+        self.state = SessionState.STARTING
+        self.stop_reason: str | None = None
+        self.device_flags = StateFlags.NONE
+        self.stats = LoopStats()
+        self.telemetry = TelemetryBuffer(capacity=max(2000, int(20.0 / period_s)))
+        self.state_validator = FrameValidator(
+            STATE_SCHEMAS["pneumatic"], StateFrame, max_age_s=max(3 * period_s, 0.005)
+        )
+        self._u_limits = COMMAND_SCHEMAS["pneumatic"].channels[0]
+        self._inbox: queue.SimpleQueue[bytes] = queue.SimpleQueue()
+        self._stop_request: tuple[SessionState, str] | None = None
+        self._lock = threading.Lock()
+        self._thread: threading.Thread | None = None
+        self._command_seq = 0
+        self._running = threading.Event()
+
+    # -- control ---------------------------------------------------------------
+    def start(self) -> None:
+        key = lambda topic: keys.device_key(self.site, self.device_id, topic)  # noqa: E731
+        self._command_pub = self.zenoh.declare_publisher(
+            key("command"), congestion_control=zenoh.CongestionControl.DROP, priority=zenoh.Priority.REAL_TIME, express=True
+        )
+        self._state_sub = self.zenoh.declare_subscriber(key("state"), self._on_state)
+        self._thread = threading.Thread(target=self._run, name=f"session-{self.device_id}", daemon=True)
+        self._thread.start()
+
+    def request_stop(self, reason: str = "stopped by user") -> None:
+        """Ask the loop to stop; the device falls to its safe state by its watchdog."""
+        with self._lock:
+            if self._stop_request is None:
+                self._stop_request = (SessionState.STOPPED, reason)
+        self._inbox.put(b"")
+
+    def estop(self, reason: str = "e-stop pressed") -> None:
+        """Latch the device's e-stop at once, then end the loop."""
+        frame = EstopFrame(1, time.time_ns(), EstopAction.TRIGGER, self.session_tag)
+        # A plain put, not a declared publisher: it must work after the loop ended too.
+        self.zenoh.put(
+            keys.device_key(self.site, self.device_id, "estop"), encode(frame), priority=zenoh.Priority.REAL_TIME, express=True
+        )
+        with self._lock:
+            if not self.state.finished:
+                self._stop_request = (SessionState.ESTOPPED, reason)
+        self._inbox.put(b"")
+
+    def wait_running(self, timeout_s: float) -> bool:
+        """Wait until the first state frame closed the loop; False if it did not in time."""
+        return self._running.wait(timeout_s) and self.state == SessionState.RUNNING
+
+    def join(self, timeout: float | None = None) -> None:
+        if self._thread is not None:
+            self._thread.join(timeout)
+
+    # -- loop ------------------------------------------------------------------
+    def _on_state(self, sample: zenoh.Sample) -> None:
+        self._inbox.put(sample.payload.to_bytes())
+
+    def _finish(self, state: SessionState, reason: str) -> None:
+        self.state = state
+        self.stop_reason = reason
+        for handle in (self._state_sub, self._command_pub):
+            try:
+                handle.undeclare()
+            except Exception:  # already closed with the session; nothing to free
+                pass
+        log.info("session on %s ended: %s (%s)", self.device_id, state.value, reason)
+        self._running.set()
+        if self.on_finish is not None:
+            self.on_finish(self)
+
+    def _run(self) -> None:
+        period = self.period_s
+        stats = self.stats
+        last_valid = time.monotonic()
+        prev_arrival: float | None = None
+        prev_seq: int | None = None
+        seq0: int | None = None
+        seen_watchdog_clear = False
+        while True:
+            timeout = last_valid + self.link_timeout_s - time.monotonic()
+            try:
+                payload = self._inbox.get(timeout=max(timeout, 0.0))
+            except queue.Empty:
+                self._finish(SessionState.FAULTED, f"device link lost: no valid state for {self.link_timeout_s:.2f} s")
+                return
+            with self._lock:
+                request = self._stop_request
+            if request is not None:
+                self._finish(*request)
+                return
+            if not payload:
+                continue
+            frame = self.state_validator.accept(payload)
+            if frame is None:
+                continue
+            arrival = time.monotonic()
+            last_valid = arrival
+            if prev_arrival is not None:
+                steps = (frame.seq - prev_seq) % (1 << 32)
+                stats.period_errors_s.append((arrival - prev_arrival) - steps * period)
+                stats.missed_deadlines += steps - 1  # lost frames got no command
+            prev_arrival, prev_seq = arrival, frame.seq
+            stats.frames += 1
+            self.device_flags = frame.flags
+            if frame.flags & StateFlags.ESTOP_LATCHED:
+                self._finish(SessionState.ESTOPPED, "device e-stop latched")
+                return
+            if not frame.flags & StateFlags.WATCHDOG_TRIPPED:
+                seen_watchdog_clear = True
+            elif seen_watchdog_clear:
+                self._finish(SessionState.FAULTED, "device watchdog tripped: commands did not arrive")
+                return
+            if seq0 is None:
+                seq0 = frame.seq
+                self.state = SessionState.RUNNING
+                self._running.set()
+            self._control(frame, ((frame.seq - seq0) % (1 << 32)) * period)
+
+    def _control(self, frame: StateFrame, t_s: float) -> None:
+        x_m, _v, force_N, p1_Pa, p2_Pa, _u = frame.values
+        half = self.geometry.stroke_m / 2.0
+        # Sensor noise can read a hair past the stroke end; eq. 7 is evaluated inside it.
+        k = float(stiffness_from_pressures(p1_Pa, p2_Pa, min(max(x_m, -half), half), self.geometry))
+        x_d = self.trajectory.x_d_m(t_s)
+        out = self.controller.step(x_d_m=x_d, x_m=x_m, force_N=force_N, stiffness_N_per_m=k)
+        u_c = out.u_c_N
+        if not math.isfinite(u_c):
+            self.request_stop("controller output not finite")
+            return
+        lo, hi = self._u_limits.minimum, self._u_limits.maximum
+        if u_c < lo or u_c > hi:
+            self.stats.u_c_clipped += 1
+            u_c = min(max(u_c, lo), hi)
+        self._command_seq += 1
+        command = CommandFrame(self._command_seq, time.time_ns(), self.session_tag, frame.seq, 0, (u_c, out.x_c_m))
+        self._command_pub.put(encode(command))
+        latency_s = (time.time_ns() - frame.t_ns) * 1e-9
+        self.stats.command_latency_s.append(latency_s)
+        self.stats.commands += 1
+        if latency_s > self.command_window_s:
+            self.stats.missed_deadlines += 1
+        self.telemetry.append((t_s, x_d, out.x_c_m, x_m, force_N, u_c, k))

@@ -1,0 +1,78 @@
+"""API schemas of sessions.  Validation here is the first line: NaN, infinities
+and negative gains never reach a controller (pydantic answers 422)."""
+
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+__all__ = ["PneumaticGains", "TrajectorySpec", "SessionCreate", "SessionRead", "SessionStats", "DeviceFlags"]
+
+Mode = Literal["passive", "active-assisted", "active-resistive"]
+
+
+class PneumaticGains(BaseModel):
+    """Admittance gains of seed 002 eq. 14 (M_ad s^2 + C_ad s + K_ad)."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+    K_ad_N_per_m: float = Field(ge=0, le=1e7)
+    C_ad_N_s_per_m: float = Field(ge=0, le=1e6)
+    M_ad_kg: float = Field(default=0.0, ge=0, le=1e4)
+
+    @model_validator(mode="after")
+    def _not_all_zero(self) -> "PneumaticGains":
+        if self.K_ad_N_per_m == 0 and self.C_ad_N_s_per_m == 0 and self.M_ad_kg == 0:
+            raise ValueError("at least one of K_ad, C_ad, M_ad must be positive")
+        return self
+
+
+class TrajectorySpec(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+    kind: Literal["hold", "step", "sine"] = "hold"
+    amplitude_m: float = Field(default=0.0, ge=-0.1, le=0.1)
+    frequency_hz: float = Field(default=0.0, ge=0, le=5.0)
+
+
+class SessionCreate(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    device_id: str = Field(min_length=1, max_length=64)
+    mode: Mode
+    gains: PneumaticGains
+    trajectory: TrajectorySpec = TrajectorySpec()
+
+
+class SessionStats(BaseModel):
+    frames: int
+    commands: int
+    missed_deadlines: int
+    u_c_clipped: int
+    period_error_p50_s: float | None
+    period_error_p99_s: float | None
+    command_latency_p99_s: float | None
+    rejected: dict[str, int]
+
+
+class DeviceFlags(BaseModel):
+    safe_state: bool
+    estop_latched: bool
+    watchdog_tripped: bool
+
+
+class SessionRead(BaseModel):
+    id: str
+    device_id: str
+    mode: Mode
+    state: str
+    gains: PneumaticGains
+    trajectory: TrajectorySpec
+    period_s: float
+    started_at: datetime
+    stopped_at: datetime | None
+    stop_reason: str | None
+    stats: SessionStats
+    device_flags: DeviceFlags

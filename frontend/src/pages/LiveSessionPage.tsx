@@ -1,0 +1,268 @@
+import { useCallback, useEffect, useMemo, useRef, useState } from 'react';
+import { Link, useParams } from 'react-router-dom';
+import { api, errorMessage } from '../api/client';
+import { openSessionStream, type StreamStatus } from '../api/stream';
+import { REJECT_REASONS, type SessionRead } from '../api/types';
+import { Button } from '../components/Button';
+import { Alert, Card } from '../components/Card';
+import { LiveChart } from '../components/LiveChart';
+import { SessionStateBadge, StatusBadge, type Tone } from '../components/StatusBadge';
+import { RollingSampleBuffer } from '../lib/sampleBuffer';
+import { useActiveSessions } from '../session/ActiveSessions';
+import { useSessionCommands } from '../session/useSessionCommands';
+
+const WINDOW_S = 10;
+
+function formatTime(iso: string | null): string {
+  if (!iso) return '—';
+  const d = new Date(iso);
+  return Number.isNaN(d.getTime()) ? iso : d.toLocaleTimeString();
+}
+
+function formatMs(seconds: number | null | undefined): string {
+  return seconds === null || seconds === undefined || !Number.isFinite(seconds) ? '—' : (seconds * 1000).toFixed(2);
+}
+
+/** A device flag shown as a yes/no badge; `badTone` is used when the flag is set. */
+function Flag({ on, badTone, testId }: { on: boolean | undefined; badTone: Tone; testId: string }) {
+  if (on === undefined) return <span data-testid={testId}>—</span>;
+  return <StatusBadge tone={on ? badTone : 'ok'} label={on ? 'yes' : 'no'} testId={testId} />;
+}
+
+function SessionHeader({ session }: { session: SessionRead }) {
+  const g = session.gains;
+  const t = session.trajectory;
+  return (
+    <dl className="kv-inline" data-testid="session-info">
+      <div>
+        <dt>Device</dt>
+        <dd className="mono" data-testid="session-device">
+          {session.device_id}
+        </dd>
+      </div>
+      <div>
+        <dt>Mode</dt>
+        <dd data-testid="session-mode">{session.mode}</dd>
+      </div>
+      <div>
+        <dt>Gains</dt>
+        <dd className="num" data-testid="session-gains">
+          K {g.K_ad_N_per_m} N/m · C {g.C_ad_N_s_per_m} N·s/m · M {g.M_ad_kg} kg
+        </dd>
+      </div>
+      <div>
+        <dt>Trajectory</dt>
+        <dd className="num">
+          {t.kind} · {t.amplitude_m} m{t.kind === 'sine' && t.frequency_hz != null ? ` · ${t.frequency_hz} Hz` : ''}
+        </dd>
+      </div>
+      <div>
+        <dt>Started</dt>
+        <dd>{formatTime(session.started_at)}</dd>
+      </div>
+      {session.stopped_at && (
+        <div>
+          <dt>Ended</dt>
+          <dd>
+            {formatTime(session.stopped_at)}
+            {session.stop_reason ? ` (${session.stop_reason})` : ''}
+          </dd>
+        </div>
+      )}
+    </dl>
+  );
+}
+
+function Counters({ session }: { session: SessionRead | null }) {
+  const s = session?.stats;
+  const f = session?.device_flags;
+  const rejectedTotal = s ? REJECT_REASONS.reduce((sum, r) => sum + (s.rejected[r] ?? 0), 0) : undefined;
+  return (
+    <Card title="Counters">
+      <dl className="kv" data-testid="counters">
+        <dt>Frames</dt>
+        <dd data-testid="counter-frames">{s?.frames ?? '—'}</dd>
+        <dt>Rejected frames</dt>
+        <dd data-testid="counter-rejected">{rejectedTotal ?? '—'}</dd>
+        {REJECT_REASONS.map((r) => (
+          <RejectRow key={r} reason={r} count={s?.rejected[r]} />
+        ))}
+        <dt>Missed deadlines</dt>
+        <dd data-testid="counter-missed">{s?.missed_deadlines ?? '—'}</dd>
+        <dt>Loop period error p99 [ms]</dt>
+        <dd data-testid="counter-p99">{formatMs(s?.period_error_p99_s)}</dd>
+      </dl>
+      <h3 style={{ marginTop: 'var(--space-5)' }}>Device flags</h3>
+      <dl className="kv">
+        <dt>Safe state</dt>
+        <dd>
+          <Flag on={f?.safe_state} badTone="warning" testId="flag-safe-state" />
+        </dd>
+        <dt>E-stop latched</dt>
+        <dd>
+          <Flag on={f?.estop_latched} badTone="danger" testId="flag-estop-latched" />
+        </dd>
+        <dt>Watchdog tripped</dt>
+        <dd>
+          <Flag on={f?.watchdog_tripped} badTone="danger" testId="flag-watchdog" />
+        </dd>
+      </dl>
+    </Card>
+  );
+}
+
+function RejectRow({ reason, count }: { reason: string; count: number | undefined }) {
+  return (
+    <>
+      <dt className="sub">· {reason}</dt>
+      <dd className="sub" data-testid={`counter-rejected-${reason}`}>
+        {count ?? '—'}
+      </dd>
+    </>
+  );
+}
+
+const STREAM_LABEL: Record<StreamStatus, { tone: Tone; label: string }> = {
+  connecting: { tone: 'warning', label: 'connecting' },
+  open: { tone: 'ok', label: 'live' },
+  closed: { tone: 'neutral', label: 'closed' },
+};
+
+export function LiveSessionPage() {
+  const { id = '' } = useParams();
+  const { update } = useActiveSessions();
+  const [session, setSession] = useState<SessionRead | null>(null);
+  const [loadError, setLoadError] = useState<string | null>(null);
+  const [stream, setStream] = useState<{ status: StreamStatus; detail?: string }>({ status: 'connecting' });
+  const [connectNonce, setConnectNonce] = useState(0);
+  // A fresh buffer per session; samples go straight in without re-rendering the page.
+  const buffer = useMemo(() => new RollingSampleBuffer(WINDOW_S), [id]);
+  // Set once the session is known to have ended: later telemetry is ignored, freezing the chart.
+  const endedRef = useRef(false);
+
+  const acceptSession = useCallback(
+    (s: SessionRead) => {
+      if (s.state !== 'running') endedRef.current = true;
+      setSession(s);
+      update(s);
+    },
+    [update],
+  );
+  const commands = useSessionCommands(id, acceptSession);
+
+  useEffect(() => {
+    endedRef.current = false;
+    setSession(null);
+    setLoadError(null);
+  }, [id]);
+
+  useEffect(() => {
+    const ctrl = new AbortController();
+    const fetchSession = () =>
+      api
+        .getSession(id, ctrl.signal)
+        .then(acceptSession)
+        .catch((err: unknown) => {
+          if (!ctrl.signal.aborted) setLoadError(errorMessage(err));
+        });
+    void fetchSession();
+    const conn = openSessionStream(id, {
+      onTelemetry: (samples) => {
+        if (!endedRef.current) buffer.push(samples);
+      },
+      onSession: acceptSession,
+      onStatus: (status, detail) => {
+        setStream({ status, detail });
+        // The final `session` message may have been missed; ask once for the truth.
+        if (status === 'closed') void fetchSession();
+      },
+    });
+    return () => {
+      ctrl.abort();
+      conn.close();
+    };
+  }, [id, buffer, acceptSession, connectNonce]);
+
+  const running = session?.state === 'running';
+  const frozen = (session !== null && !running) || stream.status === 'closed';
+  const streamBadge = STREAM_LABEL[stream.status];
+
+  return (
+    <>
+      <Card className="session-head">
+        <div className="page-header">
+          <h1>Session</h1>
+          {session ? (
+            <SessionStateBadge state={session.state} large testId="session-state" />
+          ) : (
+            <span className="badge badge-neutral badge-large" data-testid="session-state">
+              {loadError ? 'unknown' : 'loading'}
+            </span>
+          )}
+          <span className="spacer" />
+          <Button
+            variant="stop"
+            onClick={commands.stop}
+            disabled={!running || commands.pending === 'stop'}
+            data-testid="btn-stop"
+          >
+            Stop
+          </Button>
+          {/* Never disabled: the client's idea of the state may be stale. */}
+          <Button variant="estop" onClick={commands.estop} data-testid="btn-estop">
+            E-STOP
+          </Button>
+        </div>
+        {session && <SessionHeader session={session} />}
+      </Card>
+
+      {commands.error && (
+        <Alert tone="danger" title="Command failed" testId="command-error">
+          {commands.error}
+        </Alert>
+      )}
+      {loadError && !session && (
+        <Alert tone="danger" title="Could not load the session" testId="session-error">
+          {loadError} <Link to="/">Back to devices</Link>
+        </Alert>
+      )}
+      {session && session.state !== 'running' && (
+        <Alert
+          tone={session.state === 'stopped' ? 'info' : 'danger'}
+          title={`Session ${session.state}`}
+          testId="session-ended"
+        >
+          {session.stop_reason ? `Reason: ${session.stop_reason}. ` : ''}
+          {buffer.total > 0
+            ? 'The chart shows the last data received.'
+            : 'No live data was received on this page before the session ended.'}
+        </Alert>
+      )}
+
+      {/* Nothing to chart for a session that could not be loaded at all. */}
+      {(session !== null || loadError === null) && (
+        <div className="grid-2">
+          <Card
+            title={
+              <>
+                Live telemetry <span className="muted">(last {WINDOW_S} s)</span>{' '}
+                <StatusBadge tone={streamBadge.tone} label={`stream ${streamBadge.label}`} testId="stream-status" />
+              </>
+            }
+          >
+            <LiveChart buffer={buffer} frozen={frozen} />
+            {stream.status === 'closed' && running && (
+              <Alert tone="warning" title="Live stream closed while the session is running">
+                {stream.detail ? `${stream.detail}. ` : ''}
+                <Button small onClick={() => setConnectNonce((n) => n + 1)} data-testid="btn-reconnect">
+                  Reconnect
+                </Button>
+              </Alert>
+            )}
+          </Card>
+          <Counters session={session} />
+        </div>
+      )}
+    </>
+  );
+}

@@ -1,0 +1,247 @@
+import { useEffect, useRef, useState, type FormEvent } from 'react';
+import { useNavigate, useSearchParams } from 'react-router-dom';
+import { ApiError, api, errorMessage } from '../api/client';
+import { SESSION_MODES, TRAJECTORY_KINDS, type Device } from '../api/types';
+import { Button } from '../components/Button';
+import { Alert, Card } from '../components/Card';
+import { SelectField, TextField } from '../components/Field';
+import {
+  DEFAULT_SESSION_FORM,
+  MAX_AMPLITUDE_M,
+  validateSessionForm,
+  type SessionFormErrors,
+  type SessionFormField,
+  type SessionFormValues,
+} from '../lib/sessionForm';
+import { useActiveSessions } from '../session/ActiveSessions';
+
+function serverErrorTitle(err: unknown): string {
+  if (!(err instanceof ApiError)) return 'Could not start the session';
+  switch (err.status) {
+    case 0:
+      return 'Server not reachable';
+    case 404:
+      return 'Device not found (404)';
+    case 409:
+      return 'Device is busy (409)';
+    case 422:
+      return 'The server rejected the settings (422)';
+    default:
+      return `Could not start the session (${err.status})`;
+  }
+}
+
+export function NewSessionPage() {
+  const [params] = useSearchParams();
+  const navigate = useNavigate();
+  const { update } = useActiveSessions();
+  const [values, setValues] = useState<SessionFormValues>(() => ({
+    ...DEFAULT_SESSION_FORM,
+    device_id: params.get('device') ?? '',
+  }));
+  const [errors, setErrors] = useState<SessionFormErrors>({});
+  const [serverError, setServerError] = useState<{ title: string; message: string } | null>(null);
+  const [submitting, setSubmitting] = useState(false);
+  const [devices, setDevices] = useState<Device[] | null>(null);
+  const [devicesError, setDevicesError] = useState<string | null>(null);
+  const alertRef = useRef<HTMLDivElement>(null);
+
+  // One load is enough here; the Devices page is the live view.
+  useEffect(() => {
+    const ctrl = new AbortController();
+    api
+      .listDevices(ctrl.signal)
+      .then((list) => {
+        setDevices(list);
+        // Pick the only candidate automatically if nothing was chosen yet.
+        const candidates = list.filter((d) => d.online && d.kind === 'pneumatic');
+        setValues((v) => (v.device_id || candidates.length !== 1 ? v : { ...v, device_id: candidates[0]!.id }));
+      })
+      .catch((err: unknown) => {
+        if (!ctrl.signal.aborted) setDevicesError(errorMessage(err));
+      });
+    return () => ctrl.abort();
+  }, []);
+
+  useEffect(() => {
+    if (serverError) alertRef.current?.focus();
+  }, [serverError]);
+
+  const set = (field: SessionFormField) => (e: { target: { value: string } }) => {
+    const value = e.target.value;
+    setValues((v) => ({ ...v, [field]: value }));
+    // Clear a field's message as soon as it is edited; re-checked on submit.
+    setErrors((errs) => (errs[field] ? { ...errs, [field]: undefined } : errs));
+  };
+
+  const onSubmit = async (e: FormEvent) => {
+    e.preventDefault();
+    const { errors: found, request } = validateSessionForm(values);
+    setErrors(found);
+    if (!request) return;
+    setSubmitting(true);
+    setServerError(null);
+    try {
+      const session = await api.createSession(request);
+      update(session);
+      navigate(`/session/${encodeURIComponent(session.id)}`);
+    } catch (err) {
+      setServerError({ title: serverErrorTitle(err), message: errorMessage(err) });
+      setSubmitting(false);
+    }
+  };
+
+  const online = (devices ?? []).filter((d) => d.online && d.kind === 'pneumatic');
+  // Keep a device chosen via the URL selectable even if it is not listed as online.
+  const chosenMissing = values.device_id !== '' && !online.some((d) => d.id === values.device_id);
+
+  return (
+    <>
+      <div className="page-header">
+        <h1>New session</h1>
+      </div>
+      <div className="form">
+        {serverError && (
+          <div ref={alertRef} tabIndex={-1} className="alert-anchor">
+            <Alert tone="danger" title={serverError.title} testId="form-error">
+              {serverError.message}
+            </Alert>
+          </div>
+        )}
+        {devicesError && (
+          <Alert tone="warning" title="Could not load the device list">
+            {devicesError}
+          </Alert>
+        )}
+        <Card>
+          <form onSubmit={onSubmit} noValidate data-testid="session-form">
+            <fieldset>
+              <legend>Device and mode</legend>
+              <div className="form-row">
+                <SelectField
+                  label="Device"
+                  name="device_id"
+                  data-testid="field-device"
+                  value={values.device_id}
+                  onChange={set('device_id')}
+                  error={errors.device_id}
+                  hint={devices !== null && online.length === 0 ? 'No pneumatic device is online.' : undefined}
+                >
+                  <option value="">{devices === null && !devicesError ? 'Loading…' : 'Choose a device'}</option>
+                  {online.map((d) => (
+                    <option key={d.id} value={d.id}>
+                      {d.id}
+                      {d.busy_session_id ? ' (busy)' : ''}
+                    </option>
+                  ))}
+                  {chosenMissing && (
+                    <option value={values.device_id}>
+                      {values.device_id} {devices === null ? '' : '(not online)'}
+                    </option>
+                  )}
+                </SelectField>
+                <SelectField
+                  label="Mode"
+                  name="mode"
+                  data-testid="field-mode"
+                  value={values.mode}
+                  onChange={set('mode')}
+                >
+                  {SESSION_MODES.map((m) => (
+                    <option key={m} value={m}>
+                      {m}
+                    </option>
+                  ))}
+                </SelectField>
+              </div>
+            </fieldset>
+
+            <fieldset>
+              <legend>Admittance gains</legend>
+              <div className="form-row">
+                <TextField
+                  label="K_ad stiffness"
+                  unit="N/m"
+                  name="K_ad"
+                  inputMode="decimal"
+                  data-testid="field-K_ad"
+                  value={values.K_ad}
+                  onChange={set('K_ad')}
+                  error={errors.K_ad}
+                />
+                <TextField
+                  label="C_ad damping"
+                  unit="N·s/m"
+                  name="C_ad"
+                  inputMode="decimal"
+                  data-testid="field-C_ad"
+                  value={values.C_ad}
+                  onChange={set('C_ad')}
+                  error={errors.C_ad}
+                />
+                <TextField
+                  label="M_ad mass"
+                  unit="kg"
+                  name="M_ad"
+                  inputMode="decimal"
+                  data-testid="field-M_ad"
+                  value={values.M_ad}
+                  onChange={set('M_ad')}
+                  error={errors.M_ad}
+                />
+              </div>
+            </fieldset>
+
+            <fieldset>
+              <legend>Trajectory</legend>
+              <div className="form-row">
+                <SelectField
+                  label="Kind"
+                  name="trajectory_kind"
+                  data-testid="field-trajectory-kind"
+                  value={values.trajectory_kind}
+                  onChange={set('trajectory_kind')}
+                >
+                  {TRAJECTORY_KINDS.map((k) => (
+                    <option key={k} value={k}>
+                      {k}
+                    </option>
+                  ))}
+                </SelectField>
+                <TextField
+                  label="Amplitude"
+                  unit="m"
+                  name="amplitude_m"
+                  inputMode="decimal"
+                  data-testid="field-amplitude"
+                  value={values.amplitude_m}
+                  onChange={set('amplitude_m')}
+                  error={errors.amplitude_m}
+                  hint={`Between −${MAX_AMPLITUDE_M} and ${MAX_AMPLITUDE_M} m`}
+                />
+                {values.trajectory_kind === 'sine' && (
+                  <TextField
+                    label="Frequency"
+                    unit="Hz"
+                    name="frequency_hz"
+                    inputMode="decimal"
+                    data-testid="field-frequency"
+                    value={values.frequency_hz}
+                    onChange={set('frequency_hz')}
+                    error={errors.frequency_hz}
+                  />
+                )}
+              </div>
+            </fieldset>
+
+            <div className="form-actions">
+              <Button type="submit" variant="primary" disabled={submitting} data-testid="btn-start-session">
+                {submitting ? 'Starting…' : 'Start session'}
+              </Button>
+            </div>
+          </form>
+        </Card>
+      </div>
+    </>
+  );
+}

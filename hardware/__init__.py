@@ -1,0 +1,1 @@
+"""Hardware side of the rehab console: device nodes, protocol, plants and rig profiles."""

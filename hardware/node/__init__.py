@@ -1,0 +1,1 @@
+"""Device-node runtime: one process per device, simulated or real."""

@@ -1,0 +1,59 @@
+"""Command line of a device node: ``rehab device --kind pneumatic --id rig-1``."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import signal
+import threading
+
+from hardware.node.plant import make_plant
+from hardware.node.runtime import DeviceNode
+from hardware.profiles import load_rig_profile
+from hardware.protocol.keys import DEFAULT_SITE
+from hardware.zenoh_config import DEFAULT_ROUTER_ENDPOINT, make_config
+
+__all__ = ["add_arguments", "run", "main"]
+
+DEFAULT_PERIODS_S = {"pneumatic": 0.016}
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--kind", required=True, choices=["pneumatic"], help="device kind to simulate")
+    parser.add_argument("--id", required=True, dest="device_id", help="device id, e.g. rig-1")
+    parser.add_argument("--site", default=DEFAULT_SITE, help="site (clinic) name [demo]")
+    parser.add_argument("--period-s", type=float, default=None, help="control period in s [pneumatic: 0.016 = T_PWM]")
+    parser.add_argument(
+        "--connect", action="append", default=None, help=f"Zenoh endpoint of a router [{DEFAULT_ROUTER_ENDPOINT}]"
+    )
+    parser.add_argument("--profile", default="seed-002", help="rig profile (hardware/profiles) [seed-002]")
+    parser.add_argument(
+        "--patient", default="none", help="voluntary force: none | constant:N | sine:N:HZ [none]"
+    )
+    parser.add_argument("--seed", type=int, default=0, help="sensor-noise seed [0]")
+    parser.add_argument("--watchdog-periods", type=int, default=3, help="periods without command before safe state [3]")
+
+
+def run(args: argparse.Namespace) -> int:
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    period_s = args.period_s or DEFAULT_PERIODS_S[args.kind]
+    profile = load_rig_profile(args.profile)
+    plant = make_plant(args.kind, period_s=period_s, profile=profile, patient=args.patient, seed=args.seed)
+    config = make_config(mode="peer", connect=args.connect or [DEFAULT_ROUTER_ENDPOINT])
+    node = DeviceNode(
+        plant, device_id=args.device_id, site=args.site, zenoh_config=config, watchdog_periods=args.watchdog_periods
+    )
+    done = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: done.set())
+    signal.signal(signal.SIGINT, lambda *_: done.set())
+    node.start()
+    print(f"device {args.site}/{args.device_id} ({args.kind}) running, period {period_s * 1e3:.1f} ms", flush=True)
+    done.wait()
+    node.stop()
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="rehab device", description=__doc__)
+    add_arguments(parser)
+    return run(parser.parse_args(argv))

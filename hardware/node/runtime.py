@@ -1,0 +1,279 @@
+"""Device-node runtime: liveliness, info, state, commands, e-stop and watchdog.
+
+One node serves one device.  Each control period it
+
+1. reads the plant and publishes a state frame (sequence ``n``);
+2. waits, at most ``command_wait_fraction`` of the period, for the command that
+   answers state ``n`` (so the controller's output is applied in the same
+   period, as the discrete model of seed 002 assumes);
+3. applies the newest valid command, or the safe state when the e-stop is
+   latched or no valid command came for ``watchdog_periods`` periods;
+4. lets the plant advance one period and sleeps to the next deadline of a
+   monotonic clock.
+
+The watchdog lives here, not in the backend: a dead backend, a lost link or a
+stuck controller all end in the safe state without anyone's help.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import threading
+import time
+from dataclasses import dataclass, field
+
+import zenoh
+
+from hardware.node.plant import Plant
+from hardware.protocol import keys
+from hardware.protocol.frames import (
+    CommandFrame,
+    EstopAction,
+    EstopFrame,
+    FrameDecodeError,
+    StateFlags,
+    StateFrame,
+    decode,
+    encode,
+)
+from hardware.protocol.validate import FrameValidator
+
+__all__ = ["NodeStatus", "DeviceNode"]
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class NodeStatus:
+    """What the node did, for tests, the info queryable and logs."""
+
+    ticks: int = 0
+    overruns: int = 0  # periods that started late by more than a period
+    commands_applied: int = 0
+    commands_foreign: int = 0  # valid frames from a session that does not own the device
+    estop_frames: int = 0
+    estop_rejected: int = 0
+    safe_state: bool = True
+    watchdog_tripped: bool = True
+    estop_latched: bool = False
+    safe_state_since_monotonic: float | None = None
+    last_command_monotonic: float | None = None
+    owner_tag: int | None = None
+    events: list[tuple[float, str]] = field(default_factory=list)
+
+
+class DeviceNode:
+    """Run one device over Zenoh.
+
+    Parameters
+    ----------
+    plant : Plant
+        Simulator or real driver.
+    device_id, site : str
+        The device's name and the site (clinic) it belongs to.
+    zenoh_config : zenoh.Config
+        How to reach the router(s).
+    watchdog_periods : int
+        Periods without a valid command before the safe state.
+    command_wait_fraction : float
+        Share of the period to wait for the command answering this period's state.
+    """
+
+    def __init__(
+        self,
+        plant: Plant,
+        *,
+        device_id: str,
+        site: str,
+        zenoh_config: zenoh.Config,
+        watchdog_periods: int = 3,
+        command_wait_fraction: float = 0.5,
+    ):
+        self.plant = plant
+        self.device_id = keys.validate_name(device_id)
+        self.site = keys.validate_name(site)
+        self.period_s = float(plant.info()["period_s"])
+        self.watchdog_periods = watchdog_periods
+        self.command_wait_fraction = command_wait_fraction
+        self._zenoh_config = zenoh_config
+        self.status = NodeStatus()
+        # A command older than the watchdog's horizon is stale whatever its content.
+        self.command_validator = FrameValidator(
+            plant.command_schema, CommandFrame, max_age_s=max(watchdog_periods * self.period_s, 0.005)
+        )
+        self._lock = threading.Lock()
+        self._command_event = threading.Event()
+        self._latest_command: CommandFrame | None = None
+        self._fresh_command = False
+        self._seq = 0
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._session: zenoh.Session | None = None
+
+    # -- lifecycle ---------------------------------------------------------------
+    def start(self) -> None:
+        """Open the Zenoh session, declare everything and start the loop thread."""
+        s = zenoh.open(self._zenoh_config)
+        self._session = s
+        key = lambda topic: keys.device_key(self.site, self.device_id, topic)  # noqa: E731
+        self._state_pub = s.declare_publisher(key("state"), congestion_control=zenoh.CongestionControl.DROP, priority=zenoh.Priority.REAL_TIME, express=True)
+        self._command_sub = s.declare_subscriber(key("command"), self._on_command)
+        self._estop_sub = s.declare_subscriber(key("estop"), self._on_estop)
+        self._info_q = s.declare_queryable(key("info"), self._on_info)
+        self._token = s.liveliness().declare_token(key("alive"))
+        self._thread = threading.Thread(target=self._run, name=f"device-{self.device_id}", daemon=True)
+        self._thread.start()
+        log.info("device node %s/%s up, period %.4f s", self.site, self.device_id, self.period_s)
+
+    def stop(self) -> None:
+        """Stop the loop (the plant is left in its safe state) and close Zenoh."""
+        self._stop.set()
+        self._command_event.set()
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+        self.plant.write(None)
+        if self._session is not None:
+            self._session.close()
+            self._session = None
+
+    def __enter__(self) -> "DeviceNode":
+        self.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+    # -- Zenoh callbacks (run on Zenoh's threads) -------------------------------
+    def _on_command(self, sample: zenoh.Sample) -> None:
+        frame = self.command_validator.accept(sample.payload.to_bytes())
+        if frame is None:
+            return
+        with self._lock:
+            st = self.status
+            owner_gone = st.watchdog_tripped or st.owner_tag is None
+            if st.owner_tag is not None and frame.session_tag != st.owner_tag and not owner_gone:
+                st.commands_foreign += 1
+                return
+            st.owner_tag = frame.session_tag
+            self._latest_command = frame
+            self._fresh_command = True
+            if frame.state_seq == self._seq:
+                self._command_event.set()
+
+    def _on_estop(self, sample: zenoh.Sample) -> None:
+        try:
+            frame = decode(sample.payload.to_bytes())
+        except FrameDecodeError:
+            frame = None
+        if not isinstance(frame, EstopFrame):
+            with self._lock:
+                self.status.estop_rejected += 1
+            return
+        with self._lock:
+            st = self.status
+            st.estop_frames += 1
+            if frame.action == EstopAction.TRIGGER:
+                if not st.estop_latched:
+                    st.events.append((time.monotonic(), "estop"))
+                st.estop_latched = True
+            else:
+                if st.estop_latched:
+                    st.events.append((time.monotonic(), "rearm"))
+                st.estop_latched = False
+                self._latest_command = None
+        self._command_event.set()
+
+    def _on_info(self, query: zenoh.Query) -> None:
+        info = self.plant.info()
+        with self._lock:
+            st = self.status
+            info.update(
+                {
+                    "device_id": self.device_id,
+                    "site": self.site,
+                    "watchdog_periods": self.watchdog_periods,
+                    "state_channels": self.plant.state_schema.as_dict(),
+                    "command_channels": self.plant.command_schema.as_dict(),
+                    "status": {
+                        "ticks": st.ticks,
+                        "overruns": st.overruns,
+                        "safe_state": st.safe_state,
+                        "estop_latched": st.estop_latched,
+                        "commands_applied": st.commands_applied,
+                        "commands_foreign": st.commands_foreign,
+                        "command_rejects": self.command_validator.counters.as_dict(),
+                    },
+                }
+            )
+        query.reply(query.key_expr, json.dumps(info).encode())
+
+    # -- the control period ----------------------------------------------------
+    def _flags(self) -> StateFlags:
+        st = self.status
+        flags = StateFlags.NONE
+        if st.safe_state:
+            flags |= StateFlags.SAFE_STATE
+        if st.estop_latched:
+            flags |= StateFlags.ESTOP_LATCHED
+        if st.watchdog_tripped:
+            flags |= StateFlags.WATCHDOG_TRIPPED
+        if not st.safe_state:
+            flags |= StateFlags.COMMAND_ACTIVE
+        return flags
+
+    def _run(self) -> None:
+        period = self.period_s
+        next_deadline = time.monotonic()
+        periods_without_command = self.watchdog_periods  # start safe until a session commands
+        while not self._stop.is_set():
+            tick_start = time.monotonic()
+            values = self.plant.read()
+            with self._lock:
+                self._seq = (self._seq + 1) & 0xFFFFFFFF
+                seq = self._seq
+                self._command_event.clear()
+                last = self._latest_command
+                frame = StateFrame(seq, time.time_ns(), self._flags(), last.seq if last else 0, values)
+                answered = last is not None and last.state_seq == seq
+            self._state_pub.put(encode(frame))
+            if not answered:
+                wait_s = tick_start + self.command_wait_fraction * period - time.monotonic()
+                if wait_s > 0:
+                    self._command_event.wait(wait_s)
+            with self._lock:
+                st = self.status
+                if self._fresh_command:
+                    periods_without_command = 0
+                    st.last_command_monotonic = time.monotonic()
+                else:
+                    periods_without_command += 1
+                self._fresh_command = False
+                tripped = periods_without_command >= self.watchdog_periods
+                if tripped and not st.watchdog_tripped:
+                    st.events.append((time.monotonic(), "watchdog"))
+                st.watchdog_tripped = tripped
+                safe = tripped or st.estop_latched or self._latest_command is None
+                if safe and not st.safe_state:
+                    st.safe_state_since_monotonic = time.monotonic()
+                    st.events.append((st.safe_state_since_monotonic, "safe_state"))
+                st.safe_state = safe
+                command = None if safe else self._latest_command.values
+                if command is not None:
+                    st.commands_applied += 1
+                st.ticks += 1
+            self.plant.write(command)
+            self.plant.advance(period)
+            next_deadline += period
+            delay = next_deadline - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+            elif delay < -period:
+                # Far behind (the machine stalled): count it and re-anchor rather than burst.
+                self.status.overruns += 1
+                next_deadline = time.monotonic()
+
+
+def trigger_estop_payload(seq: int = 1, source_tag: int = 0) -> bytes:
+    """An e-stop TRIGGER frame, for tools and tests."""
+    return encode(EstopFrame(seq, time.time_ns(), EstopAction.TRIGGER, source_tag))

@@ -1,0 +1,1 @@
+"""Physical plant models of the rehab rigs (pure functions, SI units)."""

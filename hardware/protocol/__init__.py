@@ -1,0 +1,1 @@
+"""Wire protocol between device nodes and backends: Zenoh keys and binary frames."""

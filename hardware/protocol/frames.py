@@ -1,0 +1,236 @@
+"""Compact, versioned binary frames for state, command, EMG and e-stop messages.
+
+Every frame starts with the same 16-byte little-endian header::
+
+    magic  "RC"   2 bytes
+    schema u8     SCHEMA_VERSION; a receiver rejects any other
+    type   u8     FrameType
+    seq    u32    per-publisher sequence number, wraps at 2**32
+    t_ns   u64    sender's wall clock (time.time_ns) when the frame was made
+
+JSON would cost tens of microseconds per frame and 5-10x the bytes; a fixed
+``struct`` layout costs about a microsecond each way (see ``bench/``).  The
+channel values are float64 so that nothing is lost between simulator, controller
+and recording; what each value means is the device kind's schema
+(:mod:`hardware.protocol.schemas`), not the frame.
+
+Decoding here only checks the layout.  :class:`hardware.protocol.validate.FrameValidator`
+adds the NaN/range/staleness/sequence checks and counts the rejects.
+"""
+
+from __future__ import annotations
+
+import enum
+import struct
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = [
+    "SCHEMA_VERSION",
+    "FrameType",
+    "FrameDecodeError",
+    "StateFlags",
+    "StateFrame",
+    "CommandFrame",
+    "EmgFrame",
+    "EstopFrame",
+    "EstopAction",
+    "encode",
+    "decode",
+]
+
+SCHEMA_VERSION = 1
+_MAGIC = b"RC"
+_HEADER = struct.Struct("<2sBBIQ")
+HEADER_SIZE = _HEADER.size
+_STATE = struct.Struct("<HHI")  # flags, n_channels, command_seq
+_COMMAND = struct.Struct("<IIHH")  # session_tag, state_seq, flags, n_channels
+_EMG = struct.Struct("<HHf")  # n_channels, n_samples, sample_rate_hz
+_ESTOP = struct.Struct("<BI")  # action, source_tag
+MAX_CHANNELS = 64
+MAX_EMG_VALUES = 65536
+
+
+class FrameType(enum.IntEnum):
+    """What a frame carries; the second byte after the magic."""
+
+    STATE = 1
+    COMMAND = 2
+    EMG = 3
+    ESTOP = 4
+
+
+class StateFlags(enum.IntFlag):
+    """Device condition bits carried in every state frame."""
+
+    NONE = 0
+    SAFE_STATE = 1  # actuator in its safe state (no assistance, force driven to zero)
+    ESTOP_LATCHED = 2  # e-stop received and not yet re-armed
+    WATCHDOG_TRIPPED = 4  # no valid command for the watchdog's number of periods
+    COMMAND_ACTIVE = 8  # a session's command is being applied this period
+    SENSOR_FAULT = 16  # a sensor read was invalid this period
+
+
+class EstopAction(enum.IntEnum):
+    """An e-stop frame either latches the stop or re-arms the device."""
+
+    REARM = 0
+    TRIGGER = 1
+
+
+class FrameDecodeError(ValueError):
+    """A payload is not a well-formed frame of this schema version."""
+
+
+@dataclass(frozen=True, slots=True)
+class StateFrame:
+    """One control period's measurements from a device node."""
+
+    seq: int
+    t_ns: int
+    flags: StateFlags
+    command_seq: int
+    values: tuple[float, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class CommandFrame:
+    """Setpoints from a controller session, answering state frame ``state_seq``."""
+
+    seq: int
+    t_ns: int
+    session_tag: int
+    state_seq: int
+    flags: int
+    values: tuple[float, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class EmgFrame:
+    """A block of EMG samples, shape ``(n_channels, n_samples)``, in volts."""
+
+    seq: int
+    t_ns: int
+    sample_rate_hz: float
+    samples: np.ndarray
+
+
+@dataclass(frozen=True, slots=True)
+class EstopFrame:
+    """Latch (``TRIGGER``) or release (``REARM``) a device's e-stop."""
+
+    seq: int
+    t_ns: int
+    action: EstopAction
+    source_tag: int = 0
+
+
+Frame = StateFrame | CommandFrame | EmgFrame | EstopFrame
+
+
+def _header(frame_type: FrameType, seq: int, t_ns: int) -> bytes:
+    return _HEADER.pack(_MAGIC, SCHEMA_VERSION, frame_type, seq & 0xFFFFFFFF, t_ns)
+
+
+def encode(frame: Frame) -> bytes:
+    """Encode a frame to bytes.
+
+    Parameters
+    ----------
+    frame : StateFrame, CommandFrame, EmgFrame or EstopFrame
+
+    Returns
+    -------
+    bytes
+        The wire form, header first.
+
+    Examples
+    --------
+    >>> f = StateFrame(seq=1, t_ns=0, flags=StateFlags.NONE, command_seq=0, values=(0.1,))
+    >>> decode(encode(f)) == f
+    True
+    """
+    if isinstance(frame, StateFrame):
+        n = len(frame.values)
+        return (
+            _header(FrameType.STATE, frame.seq, frame.t_ns)
+            + _STATE.pack(int(frame.flags), n, frame.command_seq & 0xFFFFFFFF)
+            + struct.pack(f"<{n}d", *frame.values)
+        )
+    if isinstance(frame, CommandFrame):
+        n = len(frame.values)
+        return (
+            _header(FrameType.COMMAND, frame.seq, frame.t_ns)
+            + _COMMAND.pack(frame.session_tag, frame.state_seq & 0xFFFFFFFF, frame.flags, n)
+            + struct.pack(f"<{n}d", *frame.values)
+        )
+    if isinstance(frame, EmgFrame):
+        samples = np.ascontiguousarray(frame.samples, dtype="<f4")
+        n_channels, n_samples = samples.shape
+        return (
+            _header(FrameType.EMG, frame.seq, frame.t_ns)
+            + _EMG.pack(n_channels, n_samples, frame.sample_rate_hz)
+            + samples.tobytes()
+        )
+    if isinstance(frame, EstopFrame):
+        return _header(FrameType.ESTOP, frame.seq, frame.t_ns) + _ESTOP.pack(
+            frame.action, frame.source_tag
+        )
+    raise TypeError(f"cannot encode {type(frame).__name__}")
+
+
+def _values(payload: bytes, offset: int, n: int) -> tuple[float, ...]:
+    if n > MAX_CHANNELS:
+        raise FrameDecodeError(f"{n} channels is more than {MAX_CHANNELS}")
+    if len(payload) != offset + 8 * n:
+        raise FrameDecodeError(f"length {len(payload)} does not match {n} channels")
+    return struct.unpack_from(f"<{n}d", payload, offset)
+
+
+def decode(payload: bytes | bytearray | memoryview) -> Frame:
+    """Decode bytes into a frame, checking only the layout.
+
+    Raises
+    ------
+    FrameDecodeError
+        On a wrong magic, schema version, frame type or length.
+    """
+    payload = bytes(payload)
+    if len(payload) < HEADER_SIZE:
+        raise FrameDecodeError(f"{len(payload)} bytes is shorter than the header")
+    magic, version, frame_type, seq, t_ns = _HEADER.unpack_from(payload)
+    if magic != _MAGIC:
+        raise FrameDecodeError("bad magic")
+    if version != SCHEMA_VERSION:
+        raise FrameDecodeError(f"schema version {version}, expected {SCHEMA_VERSION}")
+    body = HEADER_SIZE
+    try:
+        if frame_type == FrameType.STATE:
+            flags, n, command_seq = _STATE.unpack_from(payload, body)
+            values = _values(payload, body + _STATE.size, n)
+            return StateFrame(seq, t_ns, StateFlags(flags), command_seq, values)
+        if frame_type == FrameType.COMMAND:
+            tag, state_seq, flags, n = _COMMAND.unpack_from(payload, body)
+            values = _values(payload, body + _COMMAND.size, n)
+            return CommandFrame(seq, t_ns, tag, state_seq, flags, values)
+        if frame_type == FrameType.EMG:
+            n_channels, n_samples, rate = _EMG.unpack_from(payload, body)
+            count = n_channels * n_samples
+            start = body + _EMG.size
+            if count > MAX_EMG_VALUES or len(payload) != start + 4 * count:
+                raise FrameDecodeError("EMG block length does not match its shape")
+            samples = np.frombuffer(payload, dtype="<f4", count=count, offset=start)
+            return EmgFrame(seq, t_ns, rate, samples.reshape(n_channels, n_samples))
+        if frame_type == FrameType.ESTOP:
+            action, tag = _ESTOP.unpack_from(payload, body)
+            if len(payload) != body + _ESTOP.size:
+                raise FrameDecodeError("e-stop frame has trailing bytes")
+            return EstopFrame(seq, t_ns, EstopAction(action), tag)
+    except struct.error as exc:
+        raise FrameDecodeError(f"truncated frame: {exc}") from exc
+    except ValueError as exc:  # unknown enum value
+        if isinstance(exc, FrameDecodeError):
+            raise
+        raise FrameDecodeError(str(exc)) from exc
+    raise FrameDecodeError(f"unknown frame type {frame_type}")

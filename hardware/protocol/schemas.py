@@ -1,0 +1,74 @@
+"""What the channels of each device kind's state and command frames mean.
+
+A schema names every channel with its unit and the range a receiver accepts.
+Ranges are physical plausibility limits (sensor spans, actuator capacity), not
+clinical limits: the session narrows those further per patient.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+__all__ = ["ChannelSpec", "FrameSchema", "STATE_SCHEMAS", "COMMAND_SCHEMAS", "DEVICE_KINDS"]
+
+DEVICE_KINDS = ("pneumatic", "knee_exo", "cable")
+
+
+@dataclass(frozen=True, slots=True)
+class ChannelSpec:
+    """One float channel: name (with unit suffix), unit and accepted range."""
+
+    name: str
+    unit: str
+    minimum: float
+    maximum: float
+
+
+@dataclass(frozen=True, slots=True)
+class FrameSchema:
+    """The ordered channels of one frame kind of one device kind."""
+
+    kind: str
+    channels: tuple[ChannelSpec, ...]
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(c.name for c in self.channels)
+
+    def index(self, name: str) -> int:
+        return self.names.index(name)
+
+    def as_dict(self) -> list[dict]:
+        return [
+            {"name": c.name, "unit": c.unit, "min": c.minimum, "max": c.maximum}
+            for c in self.channels
+        ]
+
+
+# Servo-pneumatic rig of seed 002: DSNU-50-250 cylinder, 0-10 bar gauge pressure
+# sensors, a 275 mm potentiometer, an S-type load cell.  The potentiometer spans
+# +-137.5 mm about mid-stroke; pressures are absolute, so up to 11 bar.
+PNEUMATIC_STATE = FrameSchema(
+    "pneumatic",
+    (
+        ChannelSpec("x_m", "m", -0.1375, 0.1375),
+        ChannelSpec("v_m_per_s", "m/s", -5.0, 5.0),
+        ChannelSpec("force_N", "N", -5000.0, 5000.0),
+        ChannelSpec("p1_Pa", "Pa", 0.0, 1.1e6),
+        ChannelSpec("p2_Pa", "Pa", 0.0, 1.1e6),
+        ChannelSpec("u_applied_N", "N", -20000.0, 20000.0),
+    ),
+)
+
+# u_c is the controller's output of eq. 31 (it stands for k*x_e, a force); x_c is
+# the admittance-shaped position setpoint, sent along for the device's own logs.
+PNEUMATIC_COMMAND = FrameSchema(
+    "pneumatic",
+    (
+        ChannelSpec("u_c_N", "N", -20000.0, 20000.0),
+        ChannelSpec("x_c_m", "m", -0.125, 0.125),
+    ),
+)
+
+STATE_SCHEMAS = {"pneumatic": PNEUMATIC_STATE}
+COMMAND_SCHEMAS = {"pneumatic": PNEUMATIC_COMMAND}

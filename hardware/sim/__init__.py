@@ -1,0 +1,1 @@
+"""Simulated devices: physics from the seeds behind the same interface as a real driver."""

@@ -1,0 +1,121 @@
+"""Shared fixtures: free ports, a backend process, device nodes over loopback Zenoh.
+
+Every test gets its own site name and ports, so tests never see each other's
+devices, nor a `make run` on the same machine.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import subprocess
+import sys
+import time
+import uuid
+from pathlib import Path
+
+import httpx
+import pytest
+
+from hardware.node.plant import make_plant
+from hardware.node.runtime import DeviceNode
+from hardware.profiles import load_rig_profile
+from hardware.zenoh_config import make_config
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Backend:
+    """A backend node in its own process (so a test can kill it)."""
+
+    def __init__(self, site: str):
+        self.site = site
+        self.http_port = free_port()
+        self.zenoh_port = free_port()
+        self.zenoh_endpoint = f"tcp/127.0.0.1:{self.zenoh_port}"
+        self.url = f"http://127.0.0.1:{self.http_port}"
+        env = dict(os.environ, REHAB_SITE=site, REHAB_ZENOH_LISTEN=self.zenoh_endpoint)
+        self.process = subprocess.Popen(
+            [sys.executable, "-m", "backend.cli", "serve", "--port", str(self.http_port)],
+            cwd=ROOT,
+            env=env,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+        self.client = httpx.Client(base_url=self.url, timeout=10.0)
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline:
+            try:
+                if self.client.get("/api/health").status_code == 200:
+                    return
+            except httpx.TransportError:
+                pass
+            if self.process.poll() is not None:
+                raise RuntimeError("backend exited during start-up")
+            time.sleep(0.1)
+        raise RuntimeError("backend did not answer /api/health within 30 s")
+
+    def wait_device(self, device_id: str, timeout_s: float = 10.0) -> dict:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            for d in self.client.get("/api/devices").json():
+                if d["id"] == device_id and d["online"] and d["kind"]:
+                    return d
+            time.sleep(0.05)
+        raise AssertionError(f"device {device_id} not online within {timeout_s} s")
+
+    def kill(self) -> None:
+        self.process.kill()
+        self.process.wait(timeout=10)
+
+    def close(self) -> None:
+        self.client.close()
+        if self.process.poll() is None:
+            self.process.terminate()
+            try:
+                self.process.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                self.process.kill()
+
+
+@pytest.fixture
+def site() -> str:
+    return f"t{uuid.uuid4().hex[:10]}"
+
+
+@pytest.fixture
+def backend(site):
+    b = Backend(site)
+    yield b
+    b.close()
+
+
+@pytest.fixture
+def start_device(backend):
+    """Start in-process device nodes attached to the backend's router."""
+    nodes: list[DeviceNode] = []
+
+    def start(device_id: str = "rig-1", *, period_s: float = 0.016, patient: str = "none", seed: int = 0) -> DeviceNode:
+        plant = make_plant(
+            "pneumatic", period_s=period_s, profile=load_rig_profile("seed-002"), patient=patient, seed=seed
+        )
+        node = DeviceNode(
+            plant,
+            device_id=device_id,
+            site=backend.site,
+            zenoh_config=make_config(mode="peer", connect=[backend.zenoh_endpoint]),
+        )
+        node.start()
+        nodes.append(node)
+        backend.wait_device(device_id)
+        return node
+
+    yield start
+    for node in nodes:
+        node.stop()
