@@ -7,6 +7,7 @@ device registry and the session manager, and closes them in reverse order.
 
 from __future__ import annotations
 
+import gc
 import logging
 import sys
 from contextlib import asynccontextmanager
@@ -53,12 +54,17 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             zenoh_session=session,
             devices=devices,
             inner_pd=InnerPdGains(profile["Kp_N_per_m"], profile["Kd_N_s_per_m"]),
+            worker_connect=settings.worker_endpoints(),
             link_timeout_s=settings.link_timeout_s,
         )
         app.state.settings = settings
         app.state.zenoh = session
         app.state.devices = devices
         app.state.sessions = sessions
+        # Start-up objects live as long as the process: freeze them out of the
+        # collector's full passes, which otherwise pause control threads for ms.
+        gc.collect()
+        gc.freeze()
         log.info("backend up: site %s, zenoh %s %s", settings.site, settings.zenoh_mode, settings.zenoh_listen)
         try:
             yield

@@ -17,6 +17,10 @@ from hardware.node import cli as device_cli
 
 __all__ = ["main"]
 
+# The rigs `rehab run` simulates (the knee exoskeleton and the cable robot join
+# when their simulators exist).
+SIMULATED_DEVICES = (("pneumatic", "rig-1"),)
+
 
 def _serve(args: argparse.Namespace) -> int:
     import uvicorn
@@ -28,13 +32,25 @@ def _serve(args: argparse.Namespace) -> int:
     return 0
 
 
+def _die_with_parent() -> None:
+    # Linux: the child gets SIGTERM when `rehab run` dies, however it dies
+    # (uvicorn re-raises the signal that stopped it, skipping our finally).
+    try:
+        import ctypes
+        import signal
+
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except OSError:
+        pass
+
+
 def _run(args: argparse.Namespace) -> int:
     """Start the simulated devices as their own processes, then serve the backend."""
     children = []
     site = os.environ.get("REHAB_SITE", "demo")
-    for kind, device_id in (("pneumatic", "rig-1"),):
+    for kind, device_id in SIMULATED_DEVICES:
         cmd = [sys.executable, "-m", "hardware.node", "--kind", kind, "--id", device_id, "--site", site]
-        children.append(subprocess.Popen(cmd))
+        children.append(subprocess.Popen(cmd, preexec_fn=_die_with_parent))
     try:
         return _serve(args)
     finally:

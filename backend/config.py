@@ -34,6 +34,12 @@ class Settings:
     # A device whose state frames stop for this long faults its session.
     link_timeout_s: float = 0.5
 
+    def worker_endpoints(self) -> list[str]:
+        """Where a session worker process connects: this node's own router, else its routers."""
+        if self.zenoh_mode == "router" and self.zenoh_listen:
+            return [e.replace("0.0.0.0", "127.0.0.1").replace("[::]", "[::1]") for e in self.zenoh_listen]
+        return list(self.zenoh_connect)
+
     @classmethod
     def from_env(cls, **overrides) -> "Settings":
         env = os.environ

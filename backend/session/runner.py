@@ -16,21 +16,20 @@ from __future__ import annotations
 import enum
 import logging
 import math
-import queue
 import threading
 import time
 import zlib
-from collections import deque
 from dataclasses import dataclass, field
 
-import numpy as np
 import zenoh
 
 from backend.session.admittance import AdmittanceController
+from backend.session.histogram import DurationHistogram
 from backend.session.telemetry import TelemetryBuffer
 from backend.session.trajectory import Trajectory
 from hardware.plants.pneumatic_cylinder import CylinderGeometry, stiffness_from_pressures
 from hardware.protocol import keys
+from hardware.realtime import make_current_thread_realtime
 from hardware.protocol.frames import (
     CommandFrame,
     EstopAction,
@@ -67,13 +66,22 @@ class LoopStats:
     commands: int = 0
     missed_deadlines: int = 0
     u_c_clipped: int = 0
-    period_errors_s: deque = field(default_factory=lambda: deque(maxlen=300_000))
-    command_latency_s: deque = field(default_factory=lambda: deque(maxlen=300_000))
+    # Histograms, not sample lists: no garbage and no sorting inside the loop's process.
+    period_error: DurationHistogram = field(default_factory=DurationHistogram)
+    command_latency: DurationHistogram = field(default_factory=DurationHistogram)
 
-    def percentile_s(self, values: deque, q: float) -> float | None:
-        if not values:
-            return None
-        return float(np.percentile(np.abs(np.fromiter(values, float)), q))
+    def as_dict(self) -> dict:
+        """JSON-ready summary (seconds)."""
+        return {
+            "frames": self.frames,
+            "commands": self.commands,
+            "missed_deadlines": self.missed_deadlines,
+            "u_c_clipped": self.u_c_clipped,
+            "period_error_p50_s": self.period_error.percentile_s(50),
+            "period_error_p99_s": self.period_error.percentile_s(99),
+            "period_error_max_s": self.period_error.max_s if self.period_error.count else None,
+            "command_latency_p99_s": self.command_latency.percentile_s(99),
+        }
 
 
 class SessionRunner:
@@ -134,7 +142,6 @@ class SessionRunner:
             STATE_SCHEMAS["pneumatic"], StateFrame, max_age_s=max(3 * period_s, 0.005)
         )
         self._u_limits = COMMAND_SCHEMAS["pneumatic"].channels[0]
-        self._inbox: queue.SimpleQueue[bytes] = queue.SimpleQueue()
         self._stop_request: tuple[SessionState, str] | None = None
         self._lock = threading.Lock()
         self._thread: threading.Thread | None = None
@@ -147,16 +154,22 @@ class SessionRunner:
         self._command_pub = self.zenoh.declare_publisher(
             key("command"), congestion_control=zenoh.CongestionControl.DROP, priority=zenoh.Priority.REAL_TIME, express=True
         )
-        self._state_sub = self.zenoh.declare_subscriber(key("state"), self._on_state)
+        # A ring channel, not a Python callback: frames reach the loop thread without
+        # a Zenoh thread first having to win the GIL from the web server.
+        self._state_key = key("state")
+        self._state_sub = self.zenoh.declare_subscriber(self._state_key, zenoh.handlers.RingChannel(256))
+        self._last_valid = time.monotonic()
         self._thread = threading.Thread(target=self._run, name=f"session-{self.device_id}", daemon=True)
         self._thread.start()
+        self._monitor = threading.Thread(target=self._watch_link, name=f"session-{self.device_id}-link", daemon=True)
+        self._monitor.start()
 
     def request_stop(self, reason: str = "stopped by user") -> None:
         """Ask the loop to stop; the device falls to its safe state by its watchdog."""
         with self._lock:
             if self._stop_request is None:
                 self._stop_request = (SessionState.STOPPED, reason)
-        self._inbox.put(b"")
+        self._wake()
 
     def estop(self, reason: str = "e-stop pressed") -> None:
         """Latch the device's e-stop at once, then end the loop."""
@@ -168,7 +181,22 @@ class SessionRunner:
         with self._lock:
             if not self.state.finished:
                 self._stop_request = (SessionState.ESTOPPED, reason)
-        self._inbox.put(b"")
+        self._wake()
+
+    def status(self) -> dict:
+        """JSON-ready state, stop reason, counters and device flags."""
+        flags = self.device_flags
+        return {
+            "state": self.state.value,
+            "stop_reason": self.stop_reason,
+            "realtime": getattr(self, "realtime", False),
+            "stats": {**self.stats.as_dict(), "rejected": self.state_validator.counters.as_dict()},
+            "device_flags": {
+                "safe_state": bool(flags & StateFlags.SAFE_STATE),
+                "estop_latched": bool(flags & StateFlags.ESTOP_LATCHED),
+                "watchdog_tripped": bool(flags & StateFlags.WATCHDOG_TRIPPED),
+            },
+        }
 
     def wait_running(self, timeout_s: float) -> bool:
         """Wait until the first state frame closed the loop; False if it did not in time."""
@@ -179,8 +207,17 @@ class SessionRunner:
             self._thread.join(timeout)
 
     # -- loop ------------------------------------------------------------------
-    def _on_state(self, sample: zenoh.Sample) -> None:
-        self._inbox.put(sample.payload.to_bytes())
+    def _wake(self) -> None:
+        # An empty sample that only this Zenoh session sees unblocks the loop's recv().
+        self.zenoh.put(self._state_key, b"", allowed_destination=zenoh.Locality.SESSION_LOCAL)
+
+    def _watch_link(self) -> None:
+        """Wake the loop when no valid state came for ``link_timeout_s``."""
+        interval_s = min(0.05, self.link_timeout_s / 4)
+        while not self.state.finished:
+            time.sleep(interval_s)
+            if time.monotonic() - self._last_valid > self.link_timeout_s:
+                self._wake()
 
     def _finish(self, state: SessionState, reason: str) -> None:
         self.state = state
@@ -196,24 +233,22 @@ class SessionRunner:
             self.on_finish(self)
 
     def _run(self) -> None:
+        self.realtime = make_current_thread_realtime()
         period = self.period_s
         stats = self.stats
-        last_valid = time.monotonic()
         prev_arrival: float | None = None
         prev_seq: int | None = None
         seq0: int | None = None
         seen_watchdog_clear = False
         while True:
-            timeout = last_valid + self.link_timeout_s - time.monotonic()
-            try:
-                payload = self._inbox.get(timeout=max(timeout, 0.0))
-            except queue.Empty:
-                self._finish(SessionState.FAULTED, f"device link lost: no valid state for {self.link_timeout_s:.2f} s")
-                return
+            payload = self._state_sub.recv().payload.to_bytes()
             with self._lock:
                 request = self._stop_request
             if request is not None:
                 self._finish(*request)
+                return
+            if time.monotonic() - self._last_valid > self.link_timeout_s:
+                self._finish(SessionState.FAULTED, f"device link lost: no valid state for {self.link_timeout_s:.2f} s")
                 return
             if not payload:
                 continue
@@ -221,10 +256,10 @@ class SessionRunner:
             if frame is None:
                 continue
             arrival = time.monotonic()
-            last_valid = arrival
+            self._last_valid = arrival
             if prev_arrival is not None:
                 steps = (frame.seq - prev_seq) % (1 << 32)
-                stats.period_errors_s.append((arrival - prev_arrival) - steps * period)
+                stats.period_error.add((arrival - prev_arrival) - steps * period)
                 stats.missed_deadlines += steps - 1  # lost frames got no command
             prev_arrival, prev_seq = arrival, frame.seq
             stats.frames += 1
@@ -262,7 +297,7 @@ class SessionRunner:
         command = CommandFrame(self._command_seq, time.time_ns(), self.session_tag, frame.seq, 0, (u_c, out.x_c_m))
         self._command_pub.put(encode(command))
         latency_s = (time.time_ns() - frame.t_ns) * 1e-9
-        self.stats.command_latency_s.append(latency_s)
+        self.stats.command_latency.add(latency_s)
         self.stats.commands += 1
         if latency_s > self.command_window_s:
             self.stats.missed_deadlines += 1

@@ -53,6 +53,7 @@ class SessionStats(BaseModel):
     u_c_clipped: int
     period_error_p50_s: float | None
     period_error_p99_s: float | None
+    period_error_max_s: float | None
     command_latency_p99_s: float | None
     rejected: dict[str, int]
 
@@ -74,5 +75,6 @@ class SessionRead(BaseModel):
     started_at: datetime
     stopped_at: datetime | None
     stop_reason: str | None
+    realtime: bool  # the loop thread runs with a real-time (SCHED_FIFO) priority
     stats: SessionStats
     device_flags: DeviceFlags

@@ -10,15 +10,15 @@ from datetime import datetime, timezone
 import zenoh
 
 from backend.device.service import DeviceRegistry
-from backend.session.admittance import AdmittanceController, AdmittanceGains, InnerPdGains
-from backend.session.runner import SessionRunner
+from backend.session.admittance import AdmittanceGains, InnerPdGains
+from backend.session.worker import SessionProcess, WorkerSpec
 from backend.session.schemas import DeviceFlags, SessionCreate, SessionRead, SessionStats
 from backend.session.trajectory import Trajectory
 from hardware.plants.pneumatic_cylinder import CylinderGeometry
-from hardware.protocol.frames import StateFlags
 
 __all__ = ["SessionError", "Session", "SessionManager"]
 
+WORKER_START_TIMEOUT_S = 15.0
 # Keep the stroke's last 5 mm free: x_c never asks for the end cushion.
 _STROKE_MARGIN_M = 0.005
 
@@ -36,15 +36,17 @@ class SessionError(Exception):
 class Session:
     id: str
     spec: SessionCreate
-    runner: SessionRunner
+    runner: SessionProcess
     period_s: float
     started_at: datetime = field(default_factory=lambda: datetime.now(timezone.utc))
     stopped_at: datetime | None = None
 
     def read(self) -> SessionRead:
+        """The session as the API shows it, from the worker's latest status."""
         r = self.runner
-        st = r.stats
-        flags = r.device_flags
+        status = r.status
+        stats = status.get("stats", {})
+        flags = status.get("device_flags", {})
         return SessionRead(
             id=self.id,
             device_id=self.spec.device_id,
@@ -56,20 +58,22 @@ class Session:
             started_at=self.started_at,
             stopped_at=self.stopped_at,
             stop_reason=r.stop_reason,
+            realtime=bool(status.get("realtime", False)),
             stats=SessionStats(
-                frames=st.frames,
-                commands=st.commands,
-                missed_deadlines=st.missed_deadlines,
-                u_c_clipped=st.u_c_clipped,
-                period_error_p50_s=st.percentile_s(st.period_errors_s, 50),
-                period_error_p99_s=st.percentile_s(st.period_errors_s, 99),
-                command_latency_p99_s=st.percentile_s(st.command_latency_s, 99),
-                rejected=r.state_validator.counters.as_dict(),
+                frames=stats.get("frames", 0),
+                commands=stats.get("commands", 0),
+                missed_deadlines=stats.get("missed_deadlines", 0),
+                u_c_clipped=stats.get("u_c_clipped", 0),
+                period_error_p50_s=stats.get("period_error_p50_s"),
+                period_error_p99_s=stats.get("period_error_p99_s"),
+                period_error_max_s=stats.get("period_error_max_s"),
+                command_latency_p99_s=stats.get("command_latency_p99_s"),
+                rejected=stats.get("rejected", {}),
             ),
             device_flags=DeviceFlags(
-                safe_state=bool(flags & StateFlags.SAFE_STATE),
-                estop_latched=bool(flags & StateFlags.ESTOP_LATCHED),
-                watchdog_tripped=bool(flags & StateFlags.WATCHDOG_TRIPPED),
+                safe_state=flags.get("safe_state", True),
+                estop_latched=flags.get("estop_latched", False),
+                watchdog_tripped=flags.get("watchdog_tripped", False),
             ),
         )
 
@@ -83,9 +87,11 @@ class SessionManager:
         zenoh_session: zenoh.Session,
         devices: DeviceRegistry,
         inner_pd: InnerPdGains,
+        worker_connect: list[str],
         link_timeout_s: float = 0.5,
         history: int = 200,
     ):
+        self._worker_connect = tuple(worker_connect)
         self._zenoh = zenoh_session
         self._devices = devices
         self._inner_pd = inner_pd
@@ -119,26 +125,22 @@ class SessionManager:
         geometry = CylinderGeometry(**info["parameters"]["geometry"])
         half = geometry.stroke_m / 2.0 - _STROKE_MARGIN_M
         session_id = str(uuid.uuid4())
-        g = spec.gains
-        controller = AdmittanceController(
-            AdmittanceGains(g.K_ad_N_per_m, g.C_ad_N_s_per_m, g.M_ad_kg),
-            self._inner_pd,
-            period_s,
-            x_c_limits_m=(-half, half),
-        )
-        t = spec.trajectory
-        runner = SessionRunner(
-            session=self._zenoh,
+        g, t = spec.gains, spec.trajectory
+        worker = WorkerSpec(
+            session_id=session_id,
             site=self._devices.site,
             device_id=spec.device_id,
             period_s=period_s,
-            controller=controller,
+            gains=AdmittanceGains(g.K_ad_N_per_m, g.C_ad_N_s_per_m, g.M_ad_kg),
+            inner_pd=self._inner_pd,
+            x_c_limits_m=(-half, half),
             trajectory=Trajectory(t.kind, t.amplitude_m, t.frequency_hz),
             geometry=geometry,
-            session_id=session_id,
             link_timeout_s=self._link_timeout_s,
-            on_finish=self._on_finish,
+            command_window_fraction=float(info.get("command_wait_fraction", 0.5)),
+            zenoh_connect=self._worker_connect,
         )
+        runner = SessionProcess(spec=worker, zenoh_session=self._zenoh, on_finish=self._on_finish)
         session = Session(session_id, spec, runner, period_s)
         with self._lock:
             if record.busy_session_id is not None:
@@ -147,7 +149,8 @@ class SessionManager:
             self._sessions[session_id] = session
             self._trim()
         runner.start()
-        if not runner.wait_running(max(1.0, 20 * period_s)):
+        # The worker process needs about a second to start and open Zenoh.
+        if not runner.wait_running(WORKER_START_TIMEOUT_S):
             runner.request_stop("device sent no valid state")
             runner.join(timeout=2.0)
             raise SessionError(409, f"device {spec.device_id!r} sent no valid state: {runner.stop_reason}")
@@ -158,7 +161,7 @@ class SessionManager:
         for s in finished[: max(0, len(self._sessions) - self._history)]:
             del self._sessions[s.id]
 
-    def _on_finish(self, runner: SessionRunner) -> None:
+    def _on_finish(self, runner: SessionProcess) -> None:
         with self._lock:
             for s in self._sessions.values():
                 if s.runner is runner:

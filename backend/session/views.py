@@ -17,6 +17,9 @@ router = APIRouter(prefix="/api/sessions", tags=["sessions"])
 # and ten viewers of a 1 kHz loop must not cost the loop its deadlines.
 MAX_VIEWER_RATE_HZ = 125.0
 SEND_INTERVAL_S = 0.04
+# The 10 s backlog a new viewer gets goes out in pieces this size: one big
+# json.dumps would hold the GIL for milliseconds.
+MAX_SAMPLES_PER_MESSAGE = 200
 STATUS_INTERVAL_S = 1.0
 
 
@@ -82,8 +85,10 @@ async def stream_session(websocket: WebSocket, session_id: str) -> None:
         while True:
             finished = runner.state.finished  # read first, so the last samples still go out
             samples, cursor = buffer.since(cursor, every)
-            if samples:
-                await websocket.send_text(json.dumps({"type": "telemetry", "samples": buffer.columns(samples)}))
+            for start in range(0, len(samples), MAX_SAMPLES_PER_MESSAGE):
+                chunk = buffer.columns(samples[start : start + MAX_SAMPLES_PER_MESSAGE])
+                await websocket.send_text(json.dumps({"type": "telemetry", "samples": chunk}))
+                await asyncio.sleep(0)
             now = loop.time()
             if finished or runner.state != last_state or now - last_status >= STATUS_INTERVAL_S:
                 last_state, last_status = runner.state, now

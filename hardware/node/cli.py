@@ -11,6 +11,7 @@ from hardware.node.plant import make_plant
 from hardware.node.runtime import DeviceNode
 from hardware.profiles import load_rig_profile
 from hardware.protocol.keys import DEFAULT_SITE
+from hardware.realtime import make_current_thread_realtime
 from hardware.zenoh_config import DEFAULT_ROUTER_ENDPOINT, make_config
 
 __all__ = ["add_arguments", "run", "main"]
@@ -39,6 +40,8 @@ def run(args: argparse.Namespace) -> int:
     period_s = args.period_s or DEFAULT_PERIODS_S[args.kind]
     profile = load_rig_profile(args.profile)
     plant = make_plant(args.kind, period_s=period_s, profile=profile, patient=args.patient, seed=args.seed)
+    # Before Zenoh starts its threads, so that they inherit the real-time policy.
+    make_current_thread_realtime()
     config = make_config(mode="peer", connect=args.connect or [DEFAULT_ROUTER_ENDPOINT])
     node = DeviceNode(
         plant, device_id=args.device_id, site=args.site, zenoh_config=config, watchdog_periods=args.watchdog_periods

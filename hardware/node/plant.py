@@ -85,14 +85,11 @@ def make_plant(kind: str, *, period_s: float, profile: dict | None = None, patie
     period_s : float
         Control period (the PWM period for the pneumatic rig).
     profile : dict, optional
-        A rig profile (``hardware/profiles``); its known keys override defaults.
+        A rig profile (``hardware/profiles``) [seed-002].
     patient : str
         Voluntary-force model, see :meth:`VoluntaryForce.parse`.
     """
     if kind != "pneumatic":
         raise ValueError(f"no simulator for device kind {kind!r} yet")
-    fields = PneumaticRigConfig.__dataclass_fields__
-    overrides = {k: v for k, v in (profile or {}).items() if k in fields and k != "geometry"}
-    overrides["period_s"] = period_s
-    config = PneumaticRigConfig(seed=seed, **{k: v for k, v in overrides.items() if k != "seed"})
+    config = PneumaticRigConfig.from_profile(profile or "seed-002", period_s=period_s, seed=seed)
     return SimulatedPneumaticRig(config, VoluntaryForce.parse(patient))

@@ -7,7 +7,9 @@ One node serves one device.  Each control period it
    answers state ``n`` (so the controller's output is applied in the same
    period, as the discrete model of seed 002 assumes);
 3. applies the newest valid command, or the safe state when the e-stop is
-   latched or no valid command came for ``watchdog_periods`` periods;
+   latched or no valid command came for ``watchdog_periods`` periods (timed
+   from the last command's arrival, so the safe state follows it by exactly
+   that long, not by that many ticks plus a waiting window);
 4. lets the plant advance one period and sleeps to the next deadline of a
    monotonic clock.
 
@@ -17,6 +19,7 @@ stuck controller all end in the safe state without anyone's help.
 
 from __future__ import annotations
 
+import gc
 import json
 import logging
 import threading
@@ -38,6 +41,7 @@ from hardware.protocol.frames import (
     encode,
 )
 from hardware.protocol.validate import FrameValidator
+from hardware.realtime import make_current_thread_realtime
 
 __all__ = ["NodeStatus", "DeviceNode"]
 
@@ -60,6 +64,7 @@ class NodeStatus:
     safe_state_since_monotonic: float | None = None
     last_command_monotonic: float | None = None
     owner_tag: int | None = None
+    realtime: bool = False  # the loop thread got SCHED_FIFO
     events: list[tuple[float, str]] = field(default_factory=list)
 
 
@@ -88,7 +93,7 @@ class DeviceNode:
         site: str,
         zenoh_config: zenoh.Config,
         watchdog_periods: int = 3,
-        command_wait_fraction: float = 0.5,
+        command_wait_fraction: float = 0.8,
     ):
         self.plant = plant
         self.device_id = keys.validate_name(device_id)
@@ -105,7 +110,6 @@ class DeviceNode:
         self._lock = threading.Lock()
         self._command_event = threading.Event()
         self._latest_command: CommandFrame | None = None
-        self._fresh_command = False
         self._seq = 0
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -122,6 +126,10 @@ class DeviceNode:
         self._estop_sub = s.declare_subscriber(key("estop"), self._on_estop)
         self._info_q = s.declare_queryable(key("info"), self._on_info)
         self._token = s.liveliness().declare_token(key("alive"))
+        # Everything allocated so far lives as long as the node: keep it out of the
+        # collector's passes, whose pauses would otherwise cost periods at 1 kHz.
+        gc.collect()
+        gc.freeze()
         self._thread = threading.Thread(target=self._run, name=f"device-{self.device_id}", daemon=True)
         self._thread.start()
         log.info("device node %s/%s up, period %.4f s", self.site, self.device_id, self.period_s)
@@ -157,7 +165,7 @@ class DeviceNode:
                 return
             st.owner_tag = frame.session_tag
             self._latest_command = frame
-            self._fresh_command = True
+            st.last_command_monotonic = time.monotonic()
             if frame.state_seq == self._seq:
                 self._command_event.set()
 
@@ -193,6 +201,7 @@ class DeviceNode:
                     "device_id": self.device_id,
                     "site": self.site,
                     "watchdog_periods": self.watchdog_periods,
+                    "command_wait_fraction": self.command_wait_fraction,
                     "state_channels": self.plant.state_schema.as_dict(),
                     "command_channels": self.plant.command_schema.as_dict(),
                     "status": {
@@ -223,9 +232,10 @@ class DeviceNode:
         return flags
 
     def _run(self) -> None:
+        self.status.realtime = make_current_thread_realtime()
         period = self.period_s
+        watchdog_s = self.watchdog_periods * period
         next_deadline = time.monotonic()
-        periods_without_command = self.watchdog_periods  # start safe until a session commands
         while not self._stop.is_set():
             tick_start = time.monotonic()
             values = self.plant.read()
@@ -236,27 +246,29 @@ class DeviceNode:
                 last = self._latest_command
                 frame = StateFrame(seq, time.time_ns(), self._flags(), last.seq if last else 0, values)
                 answered = last is not None and last.state_seq == seq
+                last_command_at = self.status.last_command_monotonic
             self._state_pub.put(encode(frame))
             if not answered:
-                wait_s = tick_start + self.command_wait_fraction * period - time.monotonic()
+                # Wait for this period's command, but never past the watchdog's deadline.
+                wait_until = tick_start + self.command_wait_fraction * period
+                if last_command_at is not None:
+                    wait_until = min(wait_until, last_command_at + watchdog_s)
+                wait_s = wait_until - time.monotonic()
                 if wait_s > 0:
                     self._command_event.wait(wait_s)
             with self._lock:
                 st = self.status
-                if self._fresh_command:
-                    periods_without_command = 0
-                    st.last_command_monotonic = time.monotonic()
-                else:
-                    periods_without_command += 1
-                self._fresh_command = False
-                tripped = periods_without_command >= self.watchdog_periods
+                now = time.monotonic()
+                last_command_at = st.last_command_monotonic
+                # "No valid command for 3 periods", measured on the clock from the last one.
+                tripped = last_command_at is None or now - last_command_at >= watchdog_s - 1e-4 * period
                 if tripped and not st.watchdog_tripped:
-                    st.events.append((time.monotonic(), "watchdog"))
+                    st.events.append((now, "watchdog"))
                 st.watchdog_tripped = tripped
                 safe = tripped or st.estop_latched or self._latest_command is None
                 if safe and not st.safe_state:
-                    st.safe_state_since_monotonic = time.monotonic()
-                    st.events.append((st.safe_state_since_monotonic, "safe_state"))
+                    st.safe_state_since_monotonic = now
+                    st.events.append((now, "safe_state"))
                 st.safe_state = safe
                 command = None if safe else self._latest_command.values
                 if command is not None:

@@ -36,6 +36,7 @@ __all__ = [
     "EmgFrame",
     "EstopFrame",
     "EstopAction",
+    "TelemetryFrame",
     "encode",
     "decode",
 ]
@@ -48,6 +49,7 @@ _STATE = struct.Struct("<HHI")  # flags, n_channels, command_seq
 _COMMAND = struct.Struct("<IIHH")  # session_tag, state_seq, flags, n_channels
 _EMG = struct.Struct("<HHf")  # n_channels, n_samples, sample_rate_hz
 _ESTOP = struct.Struct("<BI")  # action, source_tag
+_TELEMETRY = struct.Struct("<HH")  # n_channels, n_samples
 MAX_CHANNELS = 64
 MAX_EMG_VALUES = 65536
 
@@ -59,6 +61,7 @@ class FrameType(enum.IntEnum):
     COMMAND = 2
     EMG = 3
     ESTOP = 4
+    TELEMETRY = 5
 
 
 class StateFlags(enum.IntFlag):
@@ -126,7 +129,20 @@ class EstopFrame:
     source_tag: int = 0
 
 
-Frame = StateFrame | CommandFrame | EmgFrame | EstopFrame
+@dataclass(frozen=True, slots=True)
+class TelemetryFrame:
+    """A batch of a session's samples, shape ``(n_samples, n_channels)``, float64.
+
+    Published by a session on ``rehab/<site>/sessions/<id>/telemetry`` so that
+    the backend's viewers and remote monitors follow the loop without touching it.
+    """
+
+    seq: int
+    t_ns: int
+    samples: np.ndarray
+
+
+Frame = StateFrame | CommandFrame | EmgFrame | EstopFrame | TelemetryFrame
 
 
 def _header(frame_type: FrameType, seq: int, t_ns: int) -> bytes:
@@ -171,6 +187,14 @@ def encode(frame: Frame) -> bytes:
         return (
             _header(FrameType.EMG, frame.seq, frame.t_ns)
             + _EMG.pack(n_channels, n_samples, frame.sample_rate_hz)
+            + samples.tobytes()
+        )
+    if isinstance(frame, TelemetryFrame):
+        samples = np.ascontiguousarray(frame.samples, dtype="<f8")
+        n_samples, n_channels = samples.shape
+        return (
+            _header(FrameType.TELEMETRY, frame.seq, frame.t_ns)
+            + _TELEMETRY.pack(n_channels, n_samples)
             + samples.tobytes()
         )
     if isinstance(frame, EstopFrame):
@@ -222,6 +246,13 @@ def decode(payload: bytes | bytearray | memoryview) -> Frame:
                 raise FrameDecodeError("EMG block length does not match its shape")
             samples = np.frombuffer(payload, dtype="<f4", count=count, offset=start)
             return EmgFrame(seq, t_ns, rate, samples.reshape(n_channels, n_samples))
+        if frame_type == FrameType.TELEMETRY:
+            n_channels, n_samples = _TELEMETRY.unpack_from(payload, body)
+            start = body + _TELEMETRY.size
+            if n_channels > MAX_CHANNELS or len(payload) != start + 8 * n_channels * n_samples:
+                raise FrameDecodeError("telemetry batch length does not match its shape")
+            samples = np.frombuffer(payload, dtype="<f8", offset=start).reshape(n_samples, n_channels)
+            return TelemetryFrame(seq, t_ns, samples)
         if frame_type == FrameType.ESTOP:
             action, tag = _ESTOP.unpack_from(payload, body)
             if len(payload) != body + _ESTOP.size:

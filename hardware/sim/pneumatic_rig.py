@@ -36,6 +36,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from hardware.plants.pneumatic_cylinder import CylinderGeometry
+from hardware.profiles import load_rig_profile
 from hardware.sim.patient import VoluntaryForce
 
 __all__ = ["PneumaticRigConfig", "PneumaticRigSimulator"]
@@ -50,18 +51,19 @@ class PneumaticRigConfig:
     """Parameters of the simulated rig.
 
     The cylinder geometry is Table 1 of seed 002.  The paper leaves out the
-    moving mass, friction, tau_a and the leg impedance; they come from the
-    calibrated rig profile (``hardware/profiles/seed-002.json``).  Values not in
-    either are chosen here and documented by their field.
+    moving mass, friction, tau_a and the leg impedance: they have no defaults
+    here and come from a calibrated rig profile (:meth:`from_profile`,
+    ``hardware/profiles/seed-002.json``).  Values in neither are chosen here
+    and documented by their field.
     """
 
+    moving_mass_kg: float
+    viscous_damping_N_s_per_m: float
+    tau_a_s: float
+    leg_mass_kg: float
+    leg_damping_N_s_per_m: float
+    leg_stiffness_N_per_m: float
     period_s: float = 0.016
-    moving_mass_kg: float = 2.0
-    viscous_damping_N_s_per_m: float = 100.0
-    tau_a_s: float = 0.03
-    leg_mass_kg: float = 18.1
-    leg_damping_N_s_per_m: float = 211.0
-    leg_stiffness_N_per_m: float = 1987.0
     # Stiffness level of seed 002's "medium" level, at mid-stroke (Fig. 10/11).
     nominal_stiffness_N_per_m: float = 10000.0
     # About 6 bar gauge supply (seed 002: "at about 6 bar ... up to 1100 N").
@@ -84,6 +86,14 @@ class PneumaticRigConfig:
         if self.period_s <= 0 or self.max_substep_s <= 0 or self.tau_a_s <= 0:
             raise ValueError("period, substep and tau_a must be positive")
 
+    @classmethod
+    def from_profile(cls, profile: dict | str = "seed-002", **overrides) -> "PneumaticRigConfig":
+        """Build from a rig profile (a dict or a shipped profile's name); ``overrides`` win."""
+        if isinstance(profile, str):
+            profile = load_rig_profile(profile)
+        known = {k: v for k, v in profile.items() if k in cls.__dataclass_fields__ and k != "geometry"}
+        return cls(**{**known, **overrides})
+
 
 class PneumaticRigSimulator:
     """The rig's physics behind the device-node plant interface.
@@ -93,7 +103,7 @@ class PneumaticRigSimulator:
 
     Examples
     --------
-    >>> sim = PneumaticRigSimulator(PneumaticRigConfig(seed=1))
+    >>> sim = PneumaticRigSimulator(PneumaticRigConfig.from_profile(seed=1))
     >>> sim.apply(None); sim.advance(0.016)
     >>> len(sim.measure())
     6

@@ -14,6 +14,7 @@ from hardware.protocol.frames import (
     FrameDecodeError,
     StateFlags,
     StateFrame,
+    TelemetryFrame,
     decode,
     encode,
 )
@@ -43,6 +44,9 @@ def test_every_frame_type_round_trips():
     emg = EmgFrame(1, NOW_NS, 1000.0, np.arange(6, dtype=np.float32).reshape(3, 2))
     back = decode(encode(emg))
     assert back.sample_rate_hz == 1000.0 and np.array_equal(back.samples, emg.samples)
+    batch = TelemetryFrame(2, NOW_NS, np.random.default_rng(0).normal(size=(40, 7)))
+    back = decode(encode(batch))
+    assert back.seq == 2 and np.array_equal(back.samples, batch.samples)
 
 
 def test_state_frame_is_compact():

@@ -10,7 +10,7 @@ from hardware.sim.pneumatic_rig import PneumaticRigConfig, PneumaticRigSimulator
 
 
 def test_gas_law_gives_the_stiffness_of_eq7():
-    sim = PneumaticRigSimulator(PneumaticRigConfig())
+    sim = PneumaticRigSimulator(PneumaticRigConfig.from_profile())
     for x in (-0.1, -0.03, 0.0, 0.05, 0.1):
         sim.x_m = x
         p1, p2 = sim.pressures_Pa()
@@ -21,7 +21,7 @@ def test_gas_law_gives_the_stiffness_of_eq7():
 
 
 def test_stiffness_level_is_the_nominal_one_at_mid_stroke_and_rises_to_the_ends():
-    sim = PneumaticRigSimulator(PneumaticRigConfig(nominal_stiffness_N_per_m=10000.0))
+    sim = PneumaticRigSimulator(PneumaticRigConfig.from_profile(nominal_stiffness_N_per_m=10000.0))
     assert math.isclose(sim.stiffness_N_per_m(), 10000.0, rel_tol=1e-9)
     sim.m1_kg, sim.m2_kg = sim._target_masses(0.1)
     sim.x_m = 0.1
@@ -31,7 +31,7 @@ def test_stiffness_level_is_the_nominal_one_at_mid_stroke_and_rises_to_the_ends(
 
 def _held_piston_config(**kw):
     # A huge leg mass holds the piston still, so the valves' lag shows alone.
-    return PneumaticRigConfig(leg_mass_kg=1e7, position_noise_m=0, force_noise_N=0, pressure_noise_Pa=0, **kw)
+    return PneumaticRigConfig.from_profile(leg_mass_kg=1e7, position_noise_m=0, force_noise_N=0, pressure_noise_Pa=0, **kw)
 
 
 def test_valves_realise_the_first_order_lag_tau_a():
@@ -71,7 +71,7 @@ def test_safe_state_drives_force_to_zero_then_closes_the_valves():
 
 
 def test_piston_stays_in_the_stroke_under_a_strong_push():
-    cfg = PneumaticRigConfig(seed=3)
+    cfg = PneumaticRigConfig.from_profile(seed=3)
     sim = PneumaticRigSimulator(cfg, VoluntaryForce("constant", 2000.0))
     for _ in range(200):
         sim.apply(None)
@@ -81,7 +81,7 @@ def test_piston_stays_in_the_stroke_under_a_strong_push():
 
 
 def test_measured_force_is_the_leg_impedance_force():
-    cfg = PneumaticRigConfig(force_noise_N=0.0)
+    cfg = PneumaticRigConfig.from_profile(force_noise_N=0.0)
     sim = PneumaticRigSimulator(cfg, VoluntaryForce("sine", 30.0, 1.0))
     for _ in range(30):
         sim.apply(100.0)

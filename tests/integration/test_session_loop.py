@@ -113,8 +113,7 @@ def test_killing_the_backend_puts_the_device_in_its_safe_state(backend, start_de
     time.sleep(0.5)
     st = node.status
     assert st.safe_state and st.watchdog_tripped
-    # Commands stopped with the backend; the watchdog counts periods, so the
-    # safe state must follow the last command within 3 periods (plus the
-    # fraction of a period the node waits for a command).
+    # Commands stopped with the backend (its session worker sees the pipe close);
+    # the device's watchdog times 3 periods from the last command.
     delay_s = st.safe_state_since_monotonic - st.last_command_monotonic
-    assert 0 < delay_s <= 3.5 * PERIOD_S, delay_s
+    assert 0 < delay_s <= 3.1 * PERIOD_S, delay_s

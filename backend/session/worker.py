@@ -1,0 +1,225 @@
+"""A session's control loop in a process of its own.
+
+The web server's Python work (JSON, WebSocket handshakes, validation) holds
+the GIL for milliseconds at a time; a 1 kHz loop sharing a process with it
+misses deadlines and trips the device's watchdog.  So each session runs its
+:class:`~backend.session.runner.SessionRunner` in a child process with its own
+Zenoh session, and talks to the web process through
+
+* a pipe: ``stop`` / ``estop`` requests in, status dictionaries out (the pipe
+  closing means the other side died: the worker stops, the device's watchdog
+  does the rest);
+* Zenoh: telemetry batches on ``rehab/<site>/sessions/<id>/telemetry``, which
+  the web process and any remote monitor subscribe to.
+"""
+
+from __future__ import annotations
+
+import gc
+import logging
+import multiprocessing
+import threading
+import time
+from dataclasses import dataclass
+from multiprocessing.connection import Connection
+
+import zenoh
+
+from backend.session.admittance import AdmittanceController, AdmittanceGains, InnerPdGains
+from backend.session.runner import SessionRunner, SessionState
+from backend.session.telemetry import TelemetryBuffer
+from backend.session.trajectory import Trajectory
+from hardware.plants.pneumatic_cylinder import CylinderGeometry
+from hardware.protocol import keys
+from hardware.protocol.frames import (
+    EstopAction,
+    EstopFrame,
+    FrameDecodeError,
+    TelemetryFrame,
+    decode,
+    encode,
+)
+from hardware.realtime import make_current_thread_realtime
+from hardware.zenoh_config import make_config
+
+__all__ = ["WorkerSpec", "SessionProcess"]
+
+log = logging.getLogger(__name__)
+
+PUBLISH_INTERVAL_S = 0.04
+STATUS_INTERVAL_S = 0.25
+
+
+@dataclass(frozen=True)
+class WorkerSpec:
+    """Everything a worker needs to run one session (picklable)."""
+
+    session_id: str
+    site: str
+    device_id: str
+    period_s: float
+    gains: AdmittanceGains
+    inner_pd: InnerPdGains
+    x_c_limits_m: tuple[float, float]
+    trajectory: Trajectory
+    geometry: CylinderGeometry
+    link_timeout_s: float
+    command_window_fraction: float
+    zenoh_connect: tuple[str, ...]
+
+
+def _worker_main(spec: WorkerSpec, conn: Connection) -> None:
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s session-worker %(levelname)s %(message)s")
+    # Before Zenoh starts its threads, so that they inherit the real-time policy:
+    # the frames cross those threads too.
+    make_current_thread_realtime()
+    session = zenoh.open(make_config(mode="peer", connect=list(spec.zenoh_connect)))
+    controller = AdmittanceController(spec.gains, spec.inner_pd, spec.period_s, x_c_limits_m=spec.x_c_limits_m)
+    runner = SessionRunner(
+        session=session,
+        site=spec.site,
+        device_id=spec.device_id,
+        period_s=spec.period_s,
+        controller=controller,
+        trajectory=spec.trajectory,
+        geometry=spec.geometry,
+        session_id=spec.session_id,
+        link_timeout_s=spec.link_timeout_s,
+        command_window_fraction=spec.command_window_fraction,
+    )
+    telemetry_pub = session.declare_publisher(keys.session_key(spec.site, spec.session_id, "telemetry"))
+    gc.collect()
+    gc.freeze()  # what exists now lives as long as the worker: keep it out of GC passes
+    runner.start()
+    cursor, seq, last_status, last_state = 0, 0, 0.0, None
+    try:
+        while True:
+            if conn.poll(PUBLISH_INTERVAL_S):
+                try:
+                    request = conn.recv()
+                except EOFError:
+                    request = {"type": "stop", "reason": "backend process gone"}
+                if request.get("type") == "estop":
+                    runner.estop(request.get("reason", "e-stop pressed"))
+                elif request.get("type") == "stop":
+                    runner.request_stop(request.get("reason", "stopped by user"))
+            finished = runner.state.finished
+            rows, cursor = runner.telemetry.since(cursor)
+            if len(rows):
+                seq += 1
+                telemetry_pub.put(encode(TelemetryFrame(seq, time.time_ns(), rows)))
+            now = time.monotonic()
+            if finished or runner.state != last_state or now - last_status >= STATUS_INTERVAL_S:
+                last_state, last_status = runner.state, now
+                try:
+                    conn.send(runner.status())
+                except (BrokenPipeError, OSError):
+                    runner.request_stop("backend process gone")
+            if finished:
+                break
+    finally:
+        runner.request_stop("worker exiting")
+        runner.join(timeout=2.0)
+        session.close()
+        conn.close()
+
+
+class SessionProcess:
+    """The web process's handle on a session worker.
+
+    It mirrors the runner's interface (``state``, ``stop_reason``,
+    ``telemetry``, ``request_stop``, ``estop``, ``wait_running``, ``join``)
+    from the status messages and telemetry the worker sends.
+    """
+
+    def __init__(self, *, spec: WorkerSpec, zenoh_session: zenoh.Session, on_finish=None):
+        self.spec = spec
+        self.period_s = spec.period_s
+        self.zenoh = zenoh_session
+        self.on_finish = on_finish
+        self.state = SessionState.STARTING
+        self.stop_reason: str | None = None
+        self.status: dict = {}
+        self.telemetry = TelemetryBuffer(capacity=max(2000, int(20.0 / spec.period_s)))
+        self.telemetry_rejects = 0
+        self._running = threading.Event()
+        self._finished = threading.Event()
+        self._send_lock = threading.Lock()
+
+    def start(self) -> None:
+        ctx = multiprocessing.get_context("spawn")  # no fork of a threaded server
+        self._conn, child = ctx.Pipe()
+        self._telemetry_sub = self.zenoh.declare_subscriber(
+            keys.session_key(self.spec.site, self.spec.session_id, "telemetry"), self._on_telemetry
+        )
+        self._process = ctx.Process(
+            target=_worker_main, args=(self.spec, child), name=f"session-{self.spec.device_id}", daemon=True
+        )
+        self._process.start()
+        child.close()
+        self._reader = threading.Thread(target=self._read_status, name="session-status", daemon=True)
+        self._reader.start()
+
+    def _on_telemetry(self, sample: zenoh.Sample) -> None:
+        try:
+            frame = decode(sample.payload.to_bytes())
+        except FrameDecodeError:
+            self.telemetry_rejects += 1
+            return
+        if not isinstance(frame, TelemetryFrame):
+            self.telemetry_rejects += 1
+            return
+        self.telemetry.extend(frame.samples)
+
+    def _read_status(self) -> None:
+        while True:
+            try:
+                status = self._conn.recv()
+            except (EOFError, OSError):
+                break
+            self.status = status
+            self.state = SessionState(status["state"])
+            self.stop_reason = status["stop_reason"]
+            if self.state == SessionState.RUNNING:
+                self._running.set()
+            if self.state.finished:
+                break
+        self._process.join(timeout=5.0)
+        if not self.state.finished:
+            self.state = SessionState.FAULTED
+            self.stop_reason = f"session worker exited (code {self._process.exitcode})"
+        try:
+            self._telemetry_sub.undeclare()
+        except Exception:  # the Zenoh session may already be closed at shutdown
+            pass
+        self._running.set()
+        self._finished.set()
+        if self.on_finish is not None:
+            self.on_finish(self)
+
+    def _send(self, message: dict) -> None:
+        with self._send_lock:
+            try:
+                self._conn.send(message)
+            except (BrokenPipeError, OSError):
+                pass  # the worker is gone; its exit is reported by the reader
+
+    def request_stop(self, reason: str = "stopped by user") -> None:
+        self._send({"type": "stop", "reason": reason})
+
+    def estop(self, reason: str = "e-stop pressed") -> None:
+        """Latch the device's e-stop from here at once (not via the worker), then stop."""
+        frame = EstopFrame(1, time.time_ns(), EstopAction.TRIGGER, 0)
+        self.zenoh.put(
+            keys.device_key(self.spec.site, self.spec.device_id, "estop"),
+            encode(frame),
+            priority=zenoh.Priority.REAL_TIME,
+            express=True,
+        )
+        self._send({"type": "estop", "reason": reason})
+
+    def wait_running(self, timeout_s: float) -> bool:
+        return self._running.wait(timeout_s) and self.state == SessionState.RUNNING
+
+    def join(self, timeout: float | None = None) -> None:
+        self._finished.wait(timeout)

@@ -1,0 +1,144 @@
+"""A 1 kHz session against a simulated device over loopback Zenoh, with WebSocket viewers.
+
+Runs the backend and a device node as separate processes (as in production),
+starts a session, attaches ``--viewers`` WebSocket clients for ``--duration-s``
+and prints frames per second, p50/p99 of the loop's period error and the share
+of missed deadlines.  Targets: p99 period error < 0.5 ms, < 0.1 % missed.
+
+    python -m bench.session_loop [--duration-s 60] [--period-s 0.001] [--viewers 10]
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import os
+import platform
+import subprocess
+import sys
+import time
+from datetime import datetime, timezone
+from pathlib import Path
+
+import httpx
+import websockets
+
+ROOT = Path(__file__).resolve().parent.parent
+RESULTS = ROOT / "bench" / "results"
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+async def _viewer(url: str, duration_s: float, counts: list[int], index: int) -> None:
+    deadline = time.monotonic() + duration_s
+    async with websockets.connect(url, max_size=None) as ws:
+        while time.monotonic() < deadline:
+            try:
+                message = json.loads(await asyncio.wait_for(ws.recv(), timeout=max(0.01, deadline - time.monotonic())))
+            except (asyncio.TimeoutError, websockets.ConnectionClosed):
+                break
+            if message["type"] == "telemetry":
+                counts[index] += len(message["samples"]["t_s"])
+
+
+async def _viewers(url: str, n: int, duration_s: float) -> list[int]:
+    counts = [0] * n
+    await asyncio.gather(asyncio.sleep(duration_s), *(_viewer(url, duration_s, counts, i) for i in range(n)))
+    return counts
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--duration-s", type=float, default=60.0)
+    parser.add_argument("--period-s", type=float, default=0.001)
+    parser.add_argument("--viewers", type=int, default=10)
+    args = parser.parse_args(argv)
+
+    site = f"bench{os.getpid()}"
+    http_port, zenoh_port = _free_port(), _free_port()
+    endpoint = f"tcp/127.0.0.1:{zenoh_port}"
+    env = dict(os.environ, REHAB_SITE=site, REHAB_ZENOH_LISTEN=endpoint)
+    quiet = {"stdout": subprocess.DEVNULL, "stderr": None if os.environ.get("DBG") else subprocess.DEVNULL, "cwd": ROOT, "env": env}
+    backend = subprocess.Popen([sys.executable, *(["/tmp/serve_dbg.py"] if os.environ.get("DBG") else ["-m", "backend.cli"]), "serve", "--port", str(http_port)], **quiet)
+    device = subprocess.Popen(
+        [sys.executable, "-m", "hardware.node", "--kind", "pneumatic", "--id", "rig-1", "--site", site,
+         "--period-s", str(args.period_s), "--connect", endpoint],
+        **quiet,
+    )
+    client = httpx.Client(base_url=f"http://127.0.0.1:{http_port}", timeout=10)
+    try:
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline:
+            try:
+                devices = client.get("/api/devices").json()
+                if any(d["id"] == "rig-1" and d["online"] and d["kind"] for d in devices):
+                    break
+            except httpx.TransportError:
+                pass
+            time.sleep(0.2)
+        else:
+            raise SystemExit("device did not come online in 30 s")
+        body = {
+            "device_id": "rig-1",
+            "mode": "active-assisted",
+            "gains": {"K_ad_N_per_m": 15000.0, "C_ad_N_s_per_m": 15.0, "M_ad_kg": 0.0},
+            "trajectory": {"kind": "sine", "amplitude_m": 0.02, "frequency_hz": 0.5},
+        }
+        r = client.post("/api/sessions", json=body)
+        r.raise_for_status()
+        session_id = r.json()["id"]
+        ws_url = f"ws://127.0.0.1:{http_port}/api/sessions/{session_id}/stream"
+        t0 = time.monotonic()
+        counts = asyncio.run(_viewers(ws_url, args.viewers, args.duration_s))
+        elapsed = time.monotonic() - t0
+        read = client.get(f"/api/sessions/{session_id}").json()
+        client.post(f"/api/sessions/{session_id}/stop")
+    finally:
+        client.close()
+        for p in (device, backend):
+            p.terminate()
+        for p in (device, backend):
+            try:
+                p.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                p.kill()
+
+    st = read["stats"]
+    expected = st["frames"] + st["rejected"]["gap"]
+    result = {
+        "benchmark": "session_loop",
+        "when_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "machine": f"{platform.machine()} {os.cpu_count()} cores, Python {platform.python_version()}",
+        "period_s": args.period_s,
+        "duration_s": round(elapsed, 2),
+        "viewers": args.viewers,
+        "session_state_at_end": read["state"],
+        "stop_reason": read["stop_reason"],
+        "frames_per_s": round(st["frames"] / elapsed, 1),
+        "period_error_p50_ms": round(st["period_error_p50_s"] * 1e3, 4),
+        "period_error_p99_ms": round(st["period_error_p99_s"] * 1e3, 4),
+        "command_latency_p99_ms": round(st["command_latency_p99_s"] * 1e3, 4),
+        "missed_deadlines": st["missed_deadlines"],
+        "missed_share_percent": round(100.0 * st["missed_deadlines"] / max(1, expected), 4),
+        "frames_lost": st["rejected"]["gap"],
+        "viewer_samples_per_s": [round(c / elapsed, 1) for c in counts],
+        "targets": {"period_error_p99_ms": 0.5, "missed_share_percent": 0.1},
+    }
+    result["meets_targets"] = (
+        result["period_error_p99_ms"] < 0.5 and result["missed_share_percent"] < 0.1
+    )
+    print(json.dumps(result, indent=2))
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    (RESULTS / "session_loop.json").write_text(json.dumps(result, indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

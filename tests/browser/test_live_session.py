@@ -1,0 +1,64 @@
+"""End to end in headless Chromium: start a session, watch it live, press E-STOP."""
+
+from __future__ import annotations
+
+import os
+import shutil
+from pathlib import Path
+
+import pytest
+
+playwright = pytest.importorskip("playwright.sync_api")
+
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking"]
+
+pytestmark = pytest.mark.browser
+
+
+@pytest.fixture
+def page(tmp_path):
+    if not Path(CHROMIUM).exists():
+        pytest.fail("Debian's chromium is missing: `make test` installs it (apt-get install chromium)")
+    with playwright.sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS, headless=True)
+        context = browser.new_context(viewport={"width": 1400, "height": 900})
+        yield context.new_page()
+        context.close()
+        browser.close()
+
+
+def _samples(page) -> int:
+    return int(page.get_by_test_id("live-chart").get_attribute("data-samples") or 0)
+
+
+def test_start_watch_and_estop_a_session(backend, start_device, page, tmp_path):
+    start_device()
+    page.goto(backend.url + "/")
+    page.get_by_test_id("start-session-rig-1").click()
+    page.get_by_test_id("field-K_ad").fill("15000")
+    page.get_by_test_id("field-C_ad").fill("15")
+    page.get_by_test_id("field-trajectory-kind").select_option("sine")
+    page.get_by_test_id("field-amplitude").fill("0.03")
+    page.get_by_test_id("field-frequency").fill("0.5")
+    page.get_by_test_id("btn-start-session").click()
+
+    state = page.get_by_test_id("session-state")
+    playwright.expect(state).to_have_text("running", timeout=10_000)
+    page.wait_for_function(
+        "document.querySelector('[data-testid=live-chart]')?.dataset.samples > 50", timeout=10_000
+    )
+    first = _samples(page)
+    page.wait_for_timeout(1500)
+    assert _samples(page) > first + 40  # about 62 samples a second at 16 ms
+    shot = tmp_path / "live-session.png"
+    page.screenshot(path=str(shot))
+    if os.environ.get("REHAB_SCREENSHOT_DIR"):  # refresh the screenshot committed under docs/
+        shutil.copy(shot, Path(os.environ["REHAB_SCREENSHOT_DIR"]) / shot.name)
+
+    page.get_by_test_id("btn-estop").click()
+    playwright.expect(state).to_have_text("estopped", timeout=5_000)
+    frozen = _samples(page)
+    page.wait_for_timeout(500)
+    assert _samples(page) == frozen
+    assert backend.client.get("/api/devices/rig-1").json()["busy_session_id"] is None
