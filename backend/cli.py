@@ -8,7 +8,6 @@
 from __future__ import annotations
 
 import argparse
-import os
 import subprocess
 import sys
 import time
@@ -28,7 +27,7 @@ def _serve(args: argparse.Namespace) -> int:
     from backend.app import create_app
 
     print(f"Rehab console: http://{args.host}:{args.port}", flush=True)
-    uvicorn.run(create_app(), host=args.host, port=args.port, log_level="info", ws="websockets")
+    uvicorn.run(create_app(), host=args.host, port=args.port, log_level="info", ws="websockets-sansio")
     return 0
 
 
@@ -46,10 +45,13 @@ def _die_with_parent() -> None:
 
 def _run(args: argparse.Namespace) -> int:
     """Start the simulated devices as their own processes, then serve the backend."""
+    from backend.config import Settings
+
+    settings = Settings.from_env()
+    connect = [arg for endpoint in settings.worker_endpoints() for arg in ("--connect", endpoint)]
     children = []
-    site = os.environ.get("REHAB_SITE", "demo")
     for kind, device_id in SIMULATED_DEVICES:
-        cmd = [sys.executable, "-m", "hardware.node", "--kind", kind, "--id", device_id, "--site", site]
+        cmd = [sys.executable, "-m", "hardware.node", "--kind", kind, "--id", device_id, "--site", settings.site, *connect]
         children.append(subprocess.Popen(cmd, preexec_fn=_die_with_parent))
     try:
         return _serve(args)

@@ -65,8 +65,8 @@ def main(argv: list[str] | None = None) -> int:
     http_port, zenoh_port = _free_port(), _free_port()
     endpoint = f"tcp/127.0.0.1:{zenoh_port}"
     env = dict(os.environ, REHAB_SITE=site, REHAB_ZENOH_LISTEN=endpoint)
-    quiet = {"stdout": subprocess.DEVNULL, "stderr": None if os.environ.get("DBG") else subprocess.DEVNULL, "cwd": ROOT, "env": env}
-    backend = subprocess.Popen([sys.executable, *(["/tmp/serve_dbg.py"] if os.environ.get("DBG") else ["-m", "backend.cli"]), "serve", "--port", str(http_port)], **quiet)
+    quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL, "cwd": ROOT, "env": env}
+    backend = subprocess.Popen([sys.executable, "-m", "backend.cli", "serve", "--port", str(http_port)], **quiet)
     device = subprocess.Popen(
         [sys.executable, "-m", "hardware.node", "--kind", "pneumatic", "--id", "rig-1", "--site", site,
          "--period-s", str(args.period_s), "--connect", endpoint],

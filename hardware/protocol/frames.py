@@ -92,7 +92,7 @@ class StateFrame:
 
     seq: int
     t_ns: int
-    flags: StateFlags
+    flags: int  # StateFlags bits; kept a plain int, an IntFlag costs a microsecond a frame
     command_seq: int
     values: tuple[float, ...]
 
@@ -145,6 +145,18 @@ class TelemetryFrame:
 Frame = StateFrame | CommandFrame | EmgFrame | EstopFrame | TelemetryFrame
 
 
+_STATE_LAYOUTS: dict[int, struct.Struct] = {}
+_COMMAND_LAYOUTS: dict[int, struct.Struct] = {}
+
+
+def _layout(cache: dict[int, struct.Struct], body: str, n: int) -> struct.Struct:
+    # One precompiled Struct per channel count: a single pack/unpack per frame.
+    layout = cache.get(n)
+    if layout is None:
+        layout = cache[n] = struct.Struct(f"<2sBBIQ{body}{n}d")
+    return layout
+
+
 def _header(frame_type: FrameType, seq: int, t_ns: int) -> bytes:
     return _HEADER.pack(_MAGIC, SCHEMA_VERSION, frame_type, seq & 0xFFFFFFFF, t_ns)
 
@@ -169,17 +181,15 @@ def encode(frame: Frame) -> bytes:
     """
     if isinstance(frame, StateFrame):
         n = len(frame.values)
-        return (
-            _header(FrameType.STATE, frame.seq, frame.t_ns)
-            + _STATE.pack(int(frame.flags), n, frame.command_seq & 0xFFFFFFFF)
-            + struct.pack(f"<{n}d", *frame.values)
+        return _layout(_STATE_LAYOUTS, "HHI", n).pack(
+            _MAGIC, SCHEMA_VERSION, FrameType.STATE, frame.seq & 0xFFFFFFFF, frame.t_ns,
+            frame.flags, n, frame.command_seq & 0xFFFFFFFF, *frame.values,
         )
     if isinstance(frame, CommandFrame):
         n = len(frame.values)
-        return (
-            _header(FrameType.COMMAND, frame.seq, frame.t_ns)
-            + _COMMAND.pack(frame.session_tag, frame.state_seq & 0xFFFFFFFF, frame.flags, n)
-            + struct.pack(f"<{n}d", *frame.values)
+        return _layout(_COMMAND_LAYOUTS, "IIHH", n).pack(
+            _MAGIC, SCHEMA_VERSION, FrameType.COMMAND, frame.seq & 0xFFFFFFFF, frame.t_ns,
+            frame.session_tag, frame.state_seq & 0xFFFFFFFF, frame.flags, n, *frame.values,
         )
     if isinstance(frame, EmgFrame):
         samples = np.ascontiguousarray(frame.samples, dtype="<f4")
@@ -204,12 +214,11 @@ def encode(frame: Frame) -> bytes:
     raise TypeError(f"cannot encode {type(frame).__name__}")
 
 
-def _values(payload: bytes, offset: int, n: int) -> tuple[float, ...]:
+def _check_length(payload: bytes, offset: int, n: int) -> None:
     if n > MAX_CHANNELS:
         raise FrameDecodeError(f"{n} channels is more than {MAX_CHANNELS}")
     if len(payload) != offset + 8 * n:
         raise FrameDecodeError(f"length {len(payload)} does not match {n} channels")
-    return struct.unpack_from(f"<{n}d", payload, offset)
 
 
 def decode(payload: bytes | bytearray | memoryview) -> Frame:
@@ -220,7 +229,8 @@ def decode(payload: bytes | bytearray | memoryview) -> Frame:
     FrameDecodeError
         On a wrong magic, schema version, frame type or length.
     """
-    payload = bytes(payload)
+    if not isinstance(payload, bytes):
+        payload = bytes(payload)
     if len(payload) < HEADER_SIZE:
         raise FrameDecodeError(f"{len(payload)} bytes is shorter than the header")
     magic, version, frame_type, seq, t_ns = _HEADER.unpack_from(payload)
@@ -231,13 +241,15 @@ def decode(payload: bytes | bytearray | memoryview) -> Frame:
     body = HEADER_SIZE
     try:
         if frame_type == FrameType.STATE:
-            flags, n, command_seq = _STATE.unpack_from(payload, body)
-            values = _values(payload, body + _STATE.size, n)
-            return StateFrame(seq, t_ns, StateFlags(flags), command_seq, values)
+            n = _STATE.unpack_from(payload, body)[1]
+            _check_length(payload, body + _STATE.size, n)
+            fields = _layout(_STATE_LAYOUTS, "HHI", n).unpack(payload)
+            return StateFrame(seq, t_ns, fields[5], fields[7], fields[8:])
         if frame_type == FrameType.COMMAND:
-            tag, state_seq, flags, n = _COMMAND.unpack_from(payload, body)
-            values = _values(payload, body + _COMMAND.size, n)
-            return CommandFrame(seq, t_ns, tag, state_seq, flags, values)
+            n = _COMMAND.unpack_from(payload, body)[3]
+            _check_length(payload, body + _COMMAND.size, n)
+            fields = _layout(_COMMAND_LAYOUTS, "IIHH", n).unpack(payload)
+            return CommandFrame(seq, t_ns, fields[5], fields[6], fields[7], fields[9:])
         if frame_type == FrameType.EMG:
             n_channels, n_samples, rate = _EMG.unpack_from(payload, body)
             count = n_channels * n_samples

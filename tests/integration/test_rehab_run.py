@@ -1,0 +1,47 @@
+"""`rehab run`, what `make run` starts: the backend and its simulated rig, listed within 10 s."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import httpx
+
+from tests.conftest import ROOT, free_port
+
+
+def test_rehab_run_lists_the_simulated_rig_within_10_s(site):
+    http_port, zenoh_port = free_port(), free_port()
+    env = dict(os.environ, REHAB_SITE=site, REHAB_ZENOH_LISTEN=f"tcp/127.0.0.1:{zenoh_port}")
+    process = subprocess.Popen(
+        [sys.executable, "-m", "backend.cli", "run", "--port", str(http_port)],
+        cwd=ROOT,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+    )
+    started = time.monotonic()
+    try:
+        assert process.stdout.readline().strip() == f"Rehab console: http://127.0.0.1:{http_port}"
+        listed = None
+        while time.monotonic() - started < 10.0 and listed is None:
+            try:
+                devices = httpx.get(f"http://127.0.0.1:{http_port}/api/devices", timeout=2).json()
+                listed = next((d for d in devices if d["online"] and d["kind"] == "pneumatic"), None)
+            except httpx.TransportError:
+                pass
+            time.sleep(0.1)
+        assert listed is not None and listed["id"] == "rig-1", "no pneumatic rig within 10 s"
+        page = httpx.get(f"http://127.0.0.1:{http_port}/", timeout=2)
+        assert page.status_code == 200 and "<div id=\"root\"" in page.text
+    finally:
+        process.send_signal(signal.SIGTERM)
+        process.wait(timeout=10)
+    # The simulated device goes with it.
+    time.sleep(0.5)
+    leftover = subprocess.run(["pgrep", "-f", f"--site {site}"], capture_output=True, text=True)
+    assert leftover.stdout.strip() == ""
