@@ -7,8 +7,8 @@ frames that is off the period is a period error, a command that leaves after
 the device's waiting window is a missed deadline, and no valid state frame for
 ``link_timeout_s`` is a lost link that faults the session.
 
-Nothing here runs on the web event loop; the views read the telemetry buffer
-and the stats under their locks.
+It runs inside a session worker process (:mod:`backend.session.worker`), never
+in the web server's process, whose GIL and garbage would cost it deadlines.
 """
 
 from __future__ import annotations
@@ -120,7 +120,6 @@ class SessionRunner:
         session_id: str,
         link_timeout_s: float = 0.5,
         command_window_fraction: float = 0.5,
-        on_finish=None,
     ):
         self.zenoh = session
         self.site = site
@@ -132,7 +131,7 @@ class SessionRunner:
         self.session_tag = zlib.crc32(session_id.encode())
         self.link_timeout_s = max(link_timeout_s, 5 * period_s)
         self.command_window_s = command_window_fraction * period_s
-        self.on_finish = on_finish
+        self.realtime = False  # set by the loop thread: did it get SCHED_FIFO?
         self.state = SessionState.STARTING
         self.stop_reason: str | None = None
         self.device_flags = StateFlags.NONE
@@ -189,7 +188,7 @@ class SessionRunner:
         return {
             "state": self.state.value,
             "stop_reason": self.stop_reason,
-            "realtime": getattr(self, "realtime", False),
+            "realtime": self.realtime,
             "stats": {**self.stats.as_dict(), "rejected": self.state_validator.counters.as_dict()},
             "device_flags": {
                 "safe_state": bool(flags & StateFlags.SAFE_STATE),
@@ -229,8 +228,6 @@ class SessionRunner:
                 pass
         log.info("session on %s ended: %s (%s)", self.device_id, state.value, reason)
         self._running.set()
-        if self.on_finish is not None:
-            self.on_finish(self)
 
     def _run(self) -> None:
         self.realtime = make_current_thread_realtime()
