@@ -7,9 +7,7 @@ device registry and the session manager, and closes them in reverse order.
 
 from __future__ import annotations
 
-import gc
 import logging
-import sys
 from contextlib import asynccontextmanager
 from pathlib import Path
 
@@ -18,7 +16,13 @@ from fastapi import FastAPI, HTTPException, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import FileResponse, JSONResponse
 
+from backend.audit.views import router as audit_router
+from backend.auth.service import AuthPolicy
+from backend.auth.views import router as auth_router
 from backend.config import Settings
+from backend.database.core import Database, upgrade
+from backend.patient.views import router as patient_router
+from backend.user.views import router as user_router
 from backend.device.service import DeviceRegistry
 from backend.device.views import router as device_router
 from backend.session.admittance import InnerPdGains
@@ -38,9 +42,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):
-        # Control threads must get the GIL back within a fraction of a 1 kHz period
-        # (the default switch interval is 5 ms).
-        sys.setswitchinterval(0.0002)
+        settings.data_dir.mkdir(parents=True, exist_ok=True)
+        settings.recordings_dir.mkdir(parents=True, exist_ok=True)
+        upgrade(settings.effective_database_url)  # the schema is Alembic's: bring it to head
+        db = Database(settings.effective_database_url)
         config = make_config(
             mode=settings.zenoh_mode,
             listen=settings.zenoh_listen if settings.zenoh_mode != "client" else None,
@@ -55,26 +60,29 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             devices=devices,
             inner_pd=InnerPdGains(profile["Kp_N_per_m"], profile["Kd_N_s_per_m"]),
             worker_connect=settings.worker_endpoints(),
+            database=db,
+            recordings_dir=settings.recordings_dir,
             link_timeout_s=settings.link_timeout_s,
         )
         app.state.settings = settings
+        app.state.db = db
+        app.state.auth_policy = AuthPolicy(
+            inactivity_timeout_s=settings.inactivity_timeout_s, absolute_lifetime_s=settings.absolute_lifetime_s
+        )
         app.state.zenoh = session
         app.state.devices = devices
         app.state.sessions = sessions
-        # Start-up objects live as long as the process: freeze them out of the
-        # collector's full passes, which otherwise pause control threads for ms.
-        gc.collect()
-        gc.freeze()
         log.info("backend up: site %s, zenoh %s %s", settings.site, settings.zenoh_mode, settings.zenoh_listen)
         try:
             yield
         finally:
             sessions.stop_all()
             session.close()
+            db.dispose()
 
     app = FastAPI(title="Rehab console", version="0.1.0", lifespan=lifespan)
-    app.include_router(device_router)
-    app.include_router(session_router)
+    for router in (auth_router, user_router, patient_router, audit_router, device_router, session_router):
+        app.include_router(router)
 
     @app.exception_handler(RequestValidationError)
     async def validation_error(_request: Request, exc: RequestValidationError) -> JSONResponse:

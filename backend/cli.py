@@ -66,6 +66,49 @@ def _run(args: argparse.Namespace) -> int:
                 child.kill()
 
 
+def _users(args: argparse.Namespace) -> int:
+    """``rehab users create``: the first admin (and any user) from the command line."""
+    from pydantic import ValidationError
+
+    from backend.config import Settings
+    from backend.database.core import Database, upgrade
+    from backend.user.schemas import UserCreate
+    from backend.user.service import UserExists, create_user
+
+    password = sys.stdin.readline().rstrip("\n") if args.password_stdin else None
+    if not password:
+        print("give the password on standard input with --password-stdin", file=sys.stderr)
+        return 2
+    settings = Settings.from_env()
+    settings.data_dir.mkdir(parents=True, exist_ok=True)
+    upgrade(settings.effective_database_url)
+    db = Database(settings.effective_database_url)
+    try:
+        spec = UserCreate(username=args.username, password=password, role=args.role, display_name=args.display_name or "")
+        with db.session() as session:
+            user = create_user(session, spec=spec)
+            session.commit()
+            print(f"created {user.role} {user.username!r} (id {user.id})")
+    except ValidationError as exc:
+        print("; ".join(f"{'.'.join(map(str, e['loc']))}: {e['msg']}" for e in exc.errors()), file=sys.stderr)
+        return 2
+    except UserExists:
+        print(f"username {args.username!r} is taken", file=sys.stderr)
+        return 1
+    finally:
+        db.dispose()
+    return 0
+
+
+def _db(args: argparse.Namespace) -> int:
+    from backend.config import Settings
+    from backend.database.core import downgrade, upgrade
+
+    url = Settings.from_env().effective_database_url
+    (upgrade if args.action == "upgrade" else downgrade)(url, args.revision)
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="rehab", description="Rehab console")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -74,7 +117,21 @@ def main(argv: list[str] | None = None) -> int:
         p.add_argument("--host", default="127.0.0.1")
         p.add_argument("--port", type=int, default=8000)
     device_cli.add_arguments(sub.add_parser("device", help="run one simulated device node"))
+    users = sub.add_parser("users", help="manage users").add_subparsers(dest="users_command", required=True)
+    create = users.add_parser("create", help="create a user (e.g. the first admin)")
+    create.add_argument("--username", required=True)
+    create.add_argument("--role", required=True, choices=["admin", "therapist", "viewer"])
+    create.add_argument("--display-name", default="")
+    create.add_argument("--password-stdin", action="store_true", help="read the password from standard input")
+    database = sub.add_parser("db", help="migrate the database (REHAB_DATABASE_URL)")
+    database.add_argument("action", choices=["upgrade", "downgrade"])
+    database.add_argument("revision", nargs="?", default=None)
     args = parser.parse_args(argv)
+    if args.command == "users":
+        return _users(args)
+    if args.command == "db":
+        args.revision = args.revision or ("head" if args.action == "upgrade" else "base")
+        return _db(args)
     if args.command == "run":
         return _run(args)
     if args.command == "serve":

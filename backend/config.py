@@ -31,8 +31,24 @@ class Settings:
     zenoh_connect: list[str] = field(default_factory=list)
     frontend_dir: Path = Path(__file__).resolve().parent.parent / "frontend" / "dist"
     rig_profile: str = "seed-002"
+    # Where SQLite and the recordings live unless configured otherwise.
+    data_dir: Path = Path("data")
+    # Any SQLAlchemy URL; empty means SQLite in data_dir.
+    database_url: str = ""
+    # Set on HTTPS deployments so the session cookie never travels in clear.
+    cookie_secure: bool = False
+    inactivity_timeout_s: float = 30 * 60
+    absolute_lifetime_s: float = 12 * 3600
     # A device whose state frames stop for this long faults its session.
     link_timeout_s: float = 0.5
+
+    @property
+    def effective_database_url(self) -> str:
+        return self.database_url or f"sqlite:///{(self.data_dir / 'rehab.db').resolve()}"
+
+    @property
+    def recordings_dir(self) -> Path:
+        return self.data_dir / "recordings"
 
     def worker_endpoints(self) -> list[str]:
         """Where a session worker process connects: this node's own router, else its routers."""
@@ -56,5 +72,14 @@ class Settings:
             values["frontend_dir"] = Path(env["REHAB_FRONTEND_DIR"])
         if "REHAB_RIG_PROFILE" in env:
             values["rig_profile"] = env["REHAB_RIG_PROFILE"]
+        if "REHAB_DATA_DIR" in env:
+            values["data_dir"] = Path(env["REHAB_DATA_DIR"])
+        if "REHAB_DATABASE_URL" in env:
+            values["database_url"] = env["REHAB_DATABASE_URL"]
+        if "REHAB_COOKIE_SECURE" in env:
+            values["cookie_secure"] = env["REHAB_COOKIE_SECURE"].lower() in ("1", "true", "yes")
+        for name in ("inactivity_timeout_s", "absolute_lifetime_s"):
+            if f"REHAB_{name.upper()}" in env:
+                values[name] = float(env[f"REHAB_{name.upper()}"])
         values.update(overrides)
         return cls(**values)

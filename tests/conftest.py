@@ -10,6 +10,7 @@ import os
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 import uuid
 from pathlib import Path
@@ -17,6 +18,9 @@ from pathlib import Path
 import httpx
 import pytest
 
+from backend.database.core import Database
+from backend.user.schemas import UserCreate
+from backend.user.service import create_user
 from hardware.node.plant import make_plant
 from hardware.node.runtime import DeviceNode
 from hardware.profiles import load_rig_profile
@@ -31,16 +35,28 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-class Backend:
-    """A backend node in its own process (so a test can kill it)."""
+PASSWORD = "correct-horse-battery"
+USERS = {"admin": "admin", "therapist": "therapist", "therapist2": "therapist", "viewer": "viewer"}
 
-    def __init__(self, site: str):
+
+class Backend:
+    """A backend node in its own process (so a test can kill it), with users and a patient.
+
+    ``client`` is logged in as ``therapist``, who is assigned to ``patient_id``;
+    ``login(name)`` gives a client for any of :data:`USERS`.
+    """
+
+    def __init__(self, site: str, database_url: str = ""):
         self.site = site
+        self.data_dir = Path(tempfile.mkdtemp(prefix="rehab-test-"))
         self.http_port = free_port()
         self.zenoh_port = free_port()
         self.zenoh_endpoint = f"tcp/127.0.0.1:{self.zenoh_port}"
         self.url = f"http://127.0.0.1:{self.http_port}"
-        env = dict(os.environ, REHAB_SITE=site, REHAB_ZENOH_LISTEN=self.zenoh_endpoint)
+        env = dict(os.environ, REHAB_SITE=site, REHAB_ZENOH_LISTEN=self.zenoh_endpoint, REHAB_DATA_DIR=str(self.data_dir))
+        if database_url:
+            env["REHAB_DATABASE_URL"] = database_url
+        self.database_url = database_url or f"sqlite:///{self.data_dir / 'rehab.db'}"
         self.process = subprocess.Popen(
             [sys.executable, "-m", "backend.cli", "serve", "--port", str(self.http_port)],
             cwd=ROOT,
@@ -48,18 +64,55 @@ class Backend:
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
         )
-        self.client = httpx.Client(base_url=self.url, timeout=10.0)
+        anonymous = httpx.Client(base_url=self.url, timeout=10.0)
         deadline = time.monotonic() + 30
-        while time.monotonic() < deadline:
+        while True:
             try:
-                if self.client.get("/api/health").status_code == 200:
-                    return
+                if anonymous.get("/api/health").status_code == 200:
+                    break
             except httpx.TransportError:
                 pass
             if self.process.poll() is not None:
                 raise RuntimeError("backend exited during start-up")
+            if time.monotonic() > deadline:
+                raise RuntimeError("backend did not answer /api/health within 30 s")
             time.sleep(0.1)
-        raise RuntimeError("backend did not answer /api/health within 30 s")
+        anonymous.close()
+        self.user_ids = self._create_users()
+        self._clients: list[httpx.Client] = []
+        self.client = self.login("therapist")
+        r = self.client.post(
+            "/api/patients",
+            json={"name": "Test Patient", "birth_date": "1970-05-01", "sex": "female", "height_m": 1.70, "mass_kg": 65.0},
+        )
+        assert r.status_code == 201, r.text
+        self.patient_id = r.json()["id"]
+
+    def _create_users(self) -> dict[str, int]:
+        db = Database(self.database_url)
+        ids = {}
+        try:
+            with db.session() as session:
+                for name, role in USERS.items():
+                    user = create_user(session, spec=UserCreate(username=name, password=PASSWORD, role=role))
+                    session.flush()
+                    ids[name] = user.id
+                session.commit()
+        finally:
+            db.dispose()
+        return ids
+
+    def login(self, name: str) -> httpx.Client:
+        client = httpx.Client(base_url=self.url, timeout=10.0)
+        r = client.post("/api/auth/login", json={"username": name, "password": PASSWORD})
+        assert r.status_code == 200, r.text
+        self._clients.append(client)
+        return client
+
+    def anonymous(self) -> httpx.Client:
+        client = httpx.Client(base_url=self.url, timeout=10.0)
+        self._clients.append(client)
+        return client
 
     def wait_device(self, device_id: str, timeout_s: float = 10.0) -> dict:
         deadline = time.monotonic() + timeout_s
@@ -75,7 +128,8 @@ class Backend:
         self.process.wait(timeout=10)
 
     def close(self) -> None:
-        self.client.close()
+        for client in self._clients:
+            client.close()
         if self.process.poll() is None:
             self.process.terminate()
             try:

@@ -105,6 +105,9 @@ class SessionRunner:
     command_window_fraction : float
         The device waits this share of the period for a command (its
         ``command_wait_fraction``); a later command is a missed deadline.
+    max_force_N : float
+        The patient's interaction-force limit: a larger measured force ends the
+        session (faulted), and the device's watchdog takes it to its safe state.
     """
 
     def __init__(
@@ -120,6 +123,7 @@ class SessionRunner:
         session_id: str,
         link_timeout_s: float = 0.5,
         command_window_fraction: float = 0.5,
+        max_force_N: float = float("inf"),
     ):
         self.zenoh = session
         self.site = site
@@ -131,6 +135,7 @@ class SessionRunner:
         self.session_tag = zlib.crc32(session_id.encode())
         self.link_timeout_s = max(link_timeout_s, 5 * period_s)
         self.command_window_s = command_window_fraction * period_s
+        self.max_force_N = max_force_N
         self.realtime = False  # set by the loop thread: did it get SCHED_FIFO?
         self.state = SessionState.STARTING
         self.stop_reason: str | None = None
@@ -277,6 +282,13 @@ class SessionRunner:
 
     def _control(self, frame: StateFrame, t_s: float) -> None:
         x_m, _v, force_N, p1_Pa, p2_Pa, _u = frame.values
+        if abs(force_N) > self.max_force_N:
+            with self._lock:
+                self._stop_request = (
+                    SessionState.FAULTED,
+                    f"interaction force {force_N:.0f} N beyond the patient's limit {self.max_force_N:.0f} N",
+                )
+            return
         half = self.geometry.stroke_m / 2.0
         # Sensor noise can read a hair past the stroke end; eq. 7 is evaluated inside it.
         k = float(stiffness_from_pressures(p1_Pa, p2_Pa, min(max(x_m, -half), half), self.geometry))

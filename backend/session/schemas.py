@@ -8,7 +8,7 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-__all__ = ["PneumaticGains", "TrajectorySpec", "SessionCreate", "SessionRead", "SessionStats", "DeviceFlags"]
+__all__ = ["RecordingInfo", "PneumaticGains", "TrajectorySpec", "SessionCreate", "SessionRead", "SessionStats", "DeviceFlags"]
 
 Mode = Literal["passive", "active-assisted", "active-resistive"]
 
@@ -40,6 +40,7 @@ class TrajectorySpec(BaseModel):
 class SessionCreate(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
+    patient_id: int = Field(ge=1)
     device_id: str = Field(min_length=1, max_length=64)
     mode: Mode
     gains: PneumaticGains
@@ -64,8 +65,15 @@ class DeviceFlags(BaseModel):
     watchdog_tripped: bool
 
 
+class RecordingInfo(BaseModel):
+    available: bool
+    duration_s: float | None
+
+
 class SessionRead(BaseModel):
     id: str
+    patient_id: int
+    therapist_id: int
     device_id: str
     mode: Mode
     state: str
@@ -78,3 +86,4 @@ class SessionRead(BaseModel):
     realtime: bool  # the loop thread runs with a real-time (SCHED_FIFO) priority
     stats: SessionStats
     device_flags: DeviceFlags
+    recording: RecordingInfo

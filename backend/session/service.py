@@ -1,22 +1,34 @@
-"""Start, stop and look up controller sessions (one per device at a time)."""
+"""Start, stop and look up controller sessions (one per device at a time).
+
+Live sessions are held here with their worker process; every session is also a
+row of ``sessions`` (written at start and at the end), so it outlives the
+process that ran it and can be reviewed later.
+"""
 
 from __future__ import annotations
 
+import logging
 import threading
 import uuid
 from dataclasses import dataclass, field
-from datetime import datetime, timezone
+from datetime import datetime
+from pathlib import Path
 
 import zenoh
 
+from backend.database.core import Database
 from backend.device.service import DeviceRegistry
 from backend.session.admittance import AdmittanceGains, InnerPdGains
-from backend.session.worker import SessionProcess, WorkerSpec
-from backend.session.schemas import DeviceFlags, SessionCreate, SessionRead, SessionStats
+from backend.session.models import SessionRecord
+from backend.session.schemas import DeviceFlags, RecordingInfo, SessionCreate, SessionRead, SessionStats
 from backend.session.trajectory import Trajectory
+from backend.session.worker import SessionProcess, WorkerSpec
+from backend.timeutil import as_utc, utcnow
 from hardware.plants.pneumatic_cylinder import CylinderGeometry
 
-__all__ = ["SessionError", "Session", "SessionManager"]
+__all__ = ["SessionError", "Session", "SessionManager", "effective_limits"]
+
+log = logging.getLogger(__name__)
 
 WORKER_START_TIMEOUT_S = 15.0
 # Keep the stroke's last 5 mm free: x_c never asks for the end cushion.
@@ -32,23 +44,44 @@ class SessionError(Exception):
         self.message = message
 
 
+def effective_limits(*, device_info: dict, patient_limits: dict) -> dict:
+    """The patient's limits narrowed to the device's hard limits (never widened).
+
+    Returns ``x_c_m`` (the commanded-position range) and ``max_force_N``.
+
+    Examples
+    --------
+    >>> info = {"hard_limits": {"x_m": [-0.125, 0.125], "force_N": [-1100.0, 1100.0]}}
+    >>> effective_limits(device_info=info, patient_limits={"stroke_m": [-0.2, 0.05], "max_interaction_force_N": 300.0})
+    {'x_c_m': (-0.12, 0.05), 'max_force_N': 300.0}
+    """
+    hard = device_info["hard_limits"]
+    lo = max(hard["x_m"][0] + _STROKE_MARGIN_M, patient_limits["stroke_m"][0])
+    hi = min(hard["x_m"][1] - _STROKE_MARGIN_M, patient_limits["stroke_m"][1])
+    force = min(float(hard["force_N"][1]), float(patient_limits["max_interaction_force_N"]))
+    return {"x_c_m": (round(lo, 6), round(hi, 6)), "max_force_N": force}
+
+
 @dataclass
 class Session:
     id: str
     spec: SessionCreate
     runner: SessionProcess
     period_s: float
-    started_at: datetime = field(default_factory=lambda: datetime.now(timezone.utc))
+    therapist_id: int
+    recording_path: Path
+    started_at: datetime = field(default_factory=utcnow)
     stopped_at: datetime | None = None
 
     def read(self) -> SessionRead:
         """The session as the API shows it, from the worker's latest status."""
         r = self.runner
         status = r.status
-        stats = status.get("stats", {})
         flags = status.get("device_flags", {})
         return SessionRead(
             id=self.id,
+            patient_id=self.spec.patient_id,
+            therapist_id=self.therapist_id,
             device_id=self.spec.device_id,
             mode=self.spec.mode,
             state=r.state.value,
@@ -59,27 +92,55 @@ class Session:
             stopped_at=self.stopped_at,
             stop_reason=r.stop_reason,
             realtime=bool(status.get("realtime", False)),
-            stats=SessionStats(
-                frames=stats.get("frames", 0),
-                commands=stats.get("commands", 0),
-                missed_deadlines=stats.get("missed_deadlines", 0),
-                u_c_clipped=stats.get("u_c_clipped", 0),
-                period_error_p50_s=stats.get("period_error_p50_s"),
-                period_error_p99_s=stats.get("period_error_p99_s"),
-                period_error_max_s=stats.get("period_error_max_s"),
-                command_latency_p99_s=stats.get("command_latency_p99_s"),
-                rejected=stats.get("rejected", {}),
-            ),
+            stats=_stats(status.get("stats", {})),
             device_flags=DeviceFlags(
                 safe_state=flags.get("safe_state", True),
                 estop_latched=flags.get("estop_latched", False),
                 watchdog_tripped=flags.get("watchdog_tripped", False),
             ),
+            recording=RecordingInfo(available=self.recording_path.is_file(), duration_s=None),
         )
 
 
+def _stats(stats: dict) -> SessionStats:
+    return SessionStats(
+        frames=stats.get("frames", 0),
+        commands=stats.get("commands", 0),
+        missed_deadlines=stats.get("missed_deadlines", 0),
+        u_c_clipped=stats.get("u_c_clipped", 0),
+        period_error_p50_s=stats.get("period_error_p50_s"),
+        period_error_p99_s=stats.get("period_error_p99_s"),
+        period_error_max_s=stats.get("period_error_max_s"),
+        command_latency_p99_s=stats.get("command_latency_p99_s"),
+        rejected=stats.get("rejected", {}),
+    )
+
+
+def read_record(record: SessionRecord, period_s: float | None = None) -> SessionRead:
+    """A finished (or orphaned) session from its database row."""
+    path = Path(record.recording_path) if record.recording_path else None
+    return SessionRead(
+        id=record.id,
+        patient_id=record.patient_id,
+        therapist_id=record.therapist_id,
+        device_id=record.device_id,
+        mode=record.mode,
+        state=record.state,
+        gains=record.gains,
+        trajectory=record.trajectory,
+        period_s=period_s or (record.stats or {}).get("period_s", 0.0),
+        started_at=as_utc(record.started_at),
+        stopped_at=as_utc(record.stopped_at) if record.stopped_at else None,
+        stop_reason=record.stop_reason,
+        realtime=bool((record.stats or {}).get("realtime", False)),
+        stats=_stats(record.stats or {}),
+        device_flags=DeviceFlags(safe_state=True, estop_latched=record.state == "estopped", watchdog_tripped=True),
+        recording=RecordingInfo(available=bool(path and path.is_file()), duration_s=record.recording_duration_s),
+    )
+
+
 class SessionManager:
-    """All sessions of this backend node, live and finished."""
+    """The live sessions of this backend node."""
 
     def __init__(
         self,
@@ -88,6 +149,8 @@ class SessionManager:
         devices: DeviceRegistry,
         inner_pd: InnerPdGains,
         worker_connect: list[str],
+        database: Database,
+        recordings_dir: Path,
         link_timeout_s: float = 0.5,
         history: int = 200,
     ):
@@ -95,13 +158,15 @@ class SessionManager:
         self._zenoh = zenoh_session
         self._devices = devices
         self._inner_pd = inner_pd
+        self._db = database
+        self._recordings_dir = recordings_dir
         self._link_timeout_s = link_timeout_s
         self._history = history
         self._sessions: dict[str, Session] = {}
         self._lock = threading.Lock()
 
-    def create(self, *, spec: SessionCreate) -> Session:
-        """Start a session.
+    def create(self, *, spec: SessionCreate, therapist_id: int, patient_limits: dict) -> Session:
+        """Start a session for a patient (access already checked by the caller).
 
         Raises
         ------
@@ -121,11 +186,16 @@ class SessionManager:
             raise SessionError(422, f"no controller for device kind {info.get('kind')!r} yet")
         if info.get("status", {}).get("estop_latched"):
             raise SessionError(409, f"device {spec.device_id!r} has its e-stop latched; re-arm it first")
+        limits = effective_limits(device_info=info, patient_limits=patient_limits)
+        t = spec.trajectory
+        if t.kind != "hold" and not (limits["x_c_m"][0] <= -abs(t.amplitude_m) and abs(t.amplitude_m) <= limits["x_c_m"][1]):
+            raise SessionError(
+                422, f"trajectory amplitude {t.amplitude_m} m leaves the patient's stroke range {list(limits['x_c_m'])} m"
+            )
         period_s = float(info["period_s"])
-        geometry = CylinderGeometry(**info["parameters"]["geometry"])
-        half = geometry.stroke_m / 2.0 - _STROKE_MARGIN_M
         session_id = str(uuid.uuid4())
-        g, t = spec.gains, spec.trajectory
+        recording_path = self._recordings_dir / f"{session_id}.mcap"
+        g = spec.gains
         worker = WorkerSpec(
             session_id=session_id,
             site=self._devices.site,
@@ -133,27 +203,48 @@ class SessionManager:
             period_s=period_s,
             gains=AdmittanceGains(g.K_ad_N_per_m, g.C_ad_N_s_per_m, g.M_ad_kg),
             inner_pd=self._inner_pd,
-            x_c_limits_m=(-half, half),
+            x_c_limits_m=limits["x_c_m"],
+            max_force_N=limits["max_force_N"],
             trajectory=Trajectory(t.kind, t.amplitude_m, t.frequency_hz),
-            geometry=geometry,
+            geometry=CylinderGeometry(**info["parameters"]["geometry"]),
             link_timeout_s=self._link_timeout_s,
             command_window_fraction=float(info.get("command_wait_fraction", 0.5)),
             zenoh_connect=self._worker_connect,
+            recording_path=str(recording_path),
+            device_info=info,
         )
         runner = SessionProcess(spec=worker, zenoh_session=self._zenoh, on_finish=self._on_finish)
-        session = Session(session_id, spec, runner, period_s)
+        session = Session(session_id, spec, runner, period_s, therapist_id, recording_path)
         with self._lock:
             if record.busy_session_id is not None:
                 raise SessionError(409, f"device {spec.device_id!r} is busy with session {record.busy_session_id}")
             self._devices.set_busy(spec.device_id, session_id)
             self._sessions[session_id] = session
             self._trim()
+        with self._db.session() as db:
+            db.add(
+                SessionRecord(
+                    id=session_id,
+                    patient_id=spec.patient_id,
+                    therapist_id=therapist_id,
+                    device_id=spec.device_id,
+                    device_kind="pneumatic",
+                    mode=spec.mode,
+                    gains=spec.gains.model_dump(),
+                    trajectory=spec.trajectory.model_dump(),
+                    state="starting",
+                    started_at=session.started_at,
+                    recording_path=str(recording_path),
+                )
+            )
+            db.commit()
         runner.start()
         # The worker process needs about a second to start and open Zenoh.
         if not runner.wait_running(WORKER_START_TIMEOUT_S):
             runner.request_stop("device sent no valid state")
             runner.join(timeout=2.0)
             raise SessionError(409, f"device {spec.device_id!r} sent no valid state: {runner.stop_reason}")
+        self._save(session)
         return session
 
     def _trim(self) -> None:
@@ -161,16 +252,35 @@ class SessionManager:
         for s in finished[: max(0, len(self._sessions) - self._history)]:
             del self._sessions[s.id]
 
+    def _save(self, session: Session) -> None:
+        read = session.read()
+        with self._db.session() as db:
+            row = db.get(SessionRecord, session.id)
+            if row is None:
+                return
+            row.state = read.state
+            row.stop_reason = read.stop_reason
+            row.stopped_at = read.stopped_at
+            row.stats = {**read.stats.model_dump(), "period_s": read.period_s, "realtime": read.realtime}
+            db.commit()
+
     def _on_finish(self, runner: SessionProcess) -> None:
         with self._lock:
-            for s in self._sessions.values():
-                if s.runner is runner:
-                    s.stopped_at = datetime.now(timezone.utc)
-                    self._devices.set_busy(s.spec.device_id, None)
+            finished = [s for s in self._sessions.values() if s.runner is runner]
+        for s in finished:
+            s.stopped_at = utcnow()
+            self._devices.set_busy(s.spec.device_id, None)
+            try:
+                self._save(s)
+            except Exception:  # a full disk must not keep the device marked busy
+                log.exception("could not save the end of session %s", s.id)
+
+    def live(self, *, session_id: str) -> Session | None:
+        with self._lock:
+            return self._sessions.get(session_id)
 
     def get(self, *, session_id: str) -> Session:
-        with self._lock:
-            session = self._sessions.get(session_id)
+        session = self.live(session_id=session_id)
         if session is None:
             raise SessionError(404, f"unknown session {session_id!r}")
         return session
@@ -180,7 +290,7 @@ class SessionManager:
             return sorted(self._sessions.values(), key=lambda s: s.started_at, reverse=True)
 
     def stop(self, *, session_id: str, estop: bool = False) -> Session:
-        """Stop (or e-stop) a session and wait for its loop to end."""
+        """Stop (or e-stop) a live session and wait for its loop to end."""
         session = self.get(session_id=session_id)
         if estop:
             session.runner.estop()

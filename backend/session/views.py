@@ -1,30 +1,61 @@
-"""Routes of ``/api/sessions``, including the live telemetry WebSocket."""
+"""Routes of ``/api/sessions``, including the live telemetry WebSocket.
+
+Who may do what: therapists (assigned to the patient) and admins start and stop
+sessions; anyone who may see a session's patient may watch it and press E-STOP
+(stopping a machine is never refused to someone watching it).
+"""
 
 from __future__ import annotations
 
 import asyncio
 import json
 
-from fastapi import APIRouter, HTTPException, Request, WebSocket, WebSocketDisconnect
+from fastapi import APIRouter, Depends, HTTPException, Request, WebSocket, WebSocketDisconnect
+from sqlalchemy import select
+from sqlalchemy.orm import Session as DbSession
 from starlette.concurrency import run_in_threadpool
 
+from backend.audit.service import record
+from backend.auth.dependencies import client_ip, get_db, require_role, user_from_websocket
+from backend.patient.models import PatientAssignment
+from backend.patient.service import PatientNotFound, visible_patient
+from backend.session.models import SessionRecord
 from backend.session.schemas import SessionCreate, SessionRead
-from backend.session.service import SessionError, SessionManager
+from backend.session.service import SessionError, SessionManager, read_record
+from backend.user.models import ROLES, User
 
 router = APIRouter(prefix="/api/sessions", tags=["sessions"])
+anyone = require_role(*ROLES)
+carers = require_role("admin", "therapist")
 
 # Viewers get at most this many samples per second: a 10 s chart needs no more,
-# and ten viewers of a 1 kHz loop must not cost the loop its deadlines.
+# and ten viewers of a 1 kHz loop must not cost the web process its CPU.
 MAX_VIEWER_RATE_HZ = 125.0
 SEND_INTERVAL_S = 0.04
-# The 10 s backlog a new viewer gets goes out in pieces this size: one big
-# json.dumps would hold the GIL for milliseconds.
-MAX_SAMPLES_PER_MESSAGE = 200
 STATUS_INTERVAL_S = 1.0
+# The 10 s backlog a new viewer gets goes out in pieces this size.
+MAX_SAMPLES_PER_MESSAGE = 200
 
 
 def _manager(request: Request) -> SessionManager:
     return request.app.state.sessions
+
+
+def _visible_record(db: DbSession, user: User, session_id: str, *, treat: bool = False) -> SessionRecord:
+    """The session's row if ``user`` may see (``treat``: run) its patient; 404 otherwise."""
+    row = db.get(SessionRecord, session_id)
+    if row is None:
+        raise HTTPException(404, f"unknown session {session_id!r}")
+    try:
+        visible_patient(db, user=user, patient_id=row.patient_id, treat=treat)
+    except PatientNotFound as exc:
+        raise HTTPException(404, f"unknown session {session_id!r}") from exc
+    return row
+
+
+def _read(request: Request, row: SessionRecord) -> SessionRead:
+    live = _manager(request).live(session_id=row.id)
+    return live.read() if live is not None else read_record(row)
 
 
 def _call(fn, **kwargs):
@@ -34,44 +65,78 @@ def _call(fn, **kwargs):
         raise HTTPException(exc.status, exc.message) from exc
 
 
-@router.post("", status_code=201, response_model=SessionRead)
-async def create_session(spec: SessionCreate, request: Request) -> SessionRead:
-    """Start a controller session on a device."""
-    # Querying the device blocks for up to a couple of seconds: keep it off the event loop.
-    session = await run_in_threadpool(_call, _manager(request).create, spec=spec)
+@router.post("", status_code=201, response_model=SessionRead, responses={404: {}, 409: {}})
+async def create_session(spec: SessionCreate, request: Request, db: DbSession = Depends(get_db), user: User = Depends(carers)) -> SessionRead:
+    """Start a controller session for a patient on a device."""
+    try:
+        patient = visible_patient(db, user=user, patient_id=spec.patient_id, treat=True)
+    except PatientNotFound as exc:
+        raise HTTPException(404, "unknown patient") from exc
+    # Querying the device and starting the worker block for a while: off the event loop.
+    session = await run_in_threadpool(
+        _call, _manager(request).create, spec=spec, therapist_id=user.id, patient_limits=patient.limits
+    )
+    record(db, action="session.start", actor=user, target_type="session", target_id=session.id, patient_id=patient.id, ip=client_ip(request))
     return session.read()
 
 
 @router.get("", response_model=list[SessionRead])
-def list_sessions(request: Request) -> list[SessionRead]:
-    return [s.read() for s in _manager(request).list()]
+def list_sessions(request: Request, state: str | None = None, db: DbSession = Depends(get_db), user: User = Depends(anyone)) -> list[SessionRead]:
+    """Sessions of the patients the user may see, newest first (at most 200)."""
+    statement = select(SessionRecord).order_by(SessionRecord.started_at.desc()).limit(200)
+    if user.role != "admin":
+        kind = "therapist" if user.role == "therapist" else "viewer"
+        statement = statement.join(PatientAssignment, PatientAssignment.patient_id == SessionRecord.patient_id).where(
+            PatientAssignment.user_id == user.id, PatientAssignment.kind == kind
+        )
+    reads = [_read(request, row) for row in db.scalars(statement)]
+    return [r for r in reads if state is None or r.state == state]
 
 
-@router.get("/{session_id}", response_model=SessionRead)
-def get_session(session_id: str, request: Request) -> SessionRead:
-    return _call(_manager(request).get, session_id=session_id).read()
+@router.get("/{session_id}", response_model=SessionRead, responses={404: {}})
+def get_session(session_id: str, request: Request, db: DbSession = Depends(get_db), user: User = Depends(anyone)) -> SessionRead:
+    return _read(request, _visible_record(db, user, session_id))
 
 
-@router.post("/{session_id}/stop", response_model=SessionRead)
-async def stop_session(session_id: str, request: Request) -> SessionRead:
-    session = await run_in_threadpool(_call, _manager(request).stop, session_id=session_id)
-    return session.read()
+@router.post("/{session_id}/stop", response_model=SessionRead, responses={404: {}})
+async def stop_session(session_id: str, request: Request, db: DbSession = Depends(get_db), user: User = Depends(carers)) -> SessionRead:
+    row = _visible_record(db, user, session_id, treat=True)
+    if _manager(request).live(session_id=session_id) is not None:
+        await run_in_threadpool(_call, _manager(request).stop, session_id=session_id)
+    record(db, action="session.stop", actor=user, target_type="session", target_id=session_id, patient_id=row.patient_id, ip=client_ip(request))
+    db.refresh(row)
+    return _read(request, row)
 
 
-@router.post("/{session_id}/estop", response_model=SessionRead)
-async def estop_session(session_id: str, request: Request) -> SessionRead:
-    session = await run_in_threadpool(_call, _manager(request).stop, session_id=session_id, estop=True)
-    return session.read()
+@router.post("/{session_id}/estop", response_model=SessionRead, responses={404: {}})
+async def estop_session(session_id: str, request: Request, db: DbSession = Depends(get_db), user: User = Depends(anyone)) -> SessionRead:
+    row = _visible_record(db, user, session_id)
+    if _manager(request).live(session_id=session_id) is not None:
+        await run_in_threadpool(_call, _manager(request).stop, session_id=session_id, estop=True)
+    record(db, action="session.estop", actor=user, target_type="session", target_id=session_id, patient_id=row.patient_id, ip=client_ip(request))
+    db.refresh(row)
+    return _read(request, row)
 
 
 @router.websocket("/{session_id}/stream")
 async def stream_session(websocket: WebSocket, session_id: str) -> None:
     """Telemetry batches every 40 ms and a session status at least once a second."""
+    user = await run_in_threadpool(user_from_websocket, websocket)
+    if user is None:
+        await websocket.close(code=4401, reason="not logged in")
+        return
+    with websocket.app.state.db.session() as db:
+        row = db.get(SessionRecord, session_id)
+        allowed = row is not None
+        if allowed:
+            try:
+                visible_patient(db, user=user, patient_id=row.patient_id)
+            except PatientNotFound:
+                allowed = False
     manager: SessionManager = websocket.app.state.sessions
-    try:
-        session = manager.get(session_id=session_id)
-    except SessionError:
-        await websocket.close(code=4404, reason="unknown session")
+    session = manager.live(session_id=session_id) if allowed else None
+    if session is None:
+        await websocket.close(code=4404, reason="no such live session")
         return
     await websocket.accept()
     runner = session.runner

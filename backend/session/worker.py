@@ -61,11 +61,14 @@ class WorkerSpec:
     gains: AdmittanceGains
     inner_pd: InnerPdGains
     x_c_limits_m: tuple[float, float]
+    max_force_N: float
     trajectory: Trajectory
     geometry: CylinderGeometry
     link_timeout_s: float
     command_window_fraction: float
     zenoh_connect: tuple[str, ...]
+    recording_path: str
+    device_info: dict
 
 
 def _worker_main(spec: WorkerSpec, conn: Connection) -> None:
@@ -86,6 +89,7 @@ def _worker_main(spec: WorkerSpec, conn: Connection) -> None:
         session_id=spec.session_id,
         link_timeout_s=spec.link_timeout_s,
         command_window_fraction=spec.command_window_fraction,
+        max_force_N=spec.max_force_N,
     )
     telemetry_pub = session.declare_publisher(keys.session_key(spec.site, spec.session_id, "telemetry"))
     gc.collect()
@@ -193,9 +197,9 @@ class SessionProcess:
         except Exception:  # the Zenoh session may already be closed at shutdown
             pass
         self._running.set()
-        self._finished.set()
         if self.on_finish is not None:
             self.on_finish(self)
+        self._finished.set()
 
     def _send(self, message: dict) -> None:
         with self._send_lock:

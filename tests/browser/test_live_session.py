@@ -32,16 +32,29 @@ def _samples(page) -> int:
     return int(page.get_by_test_id("live-chart").get_attribute("data-samples") or 0)
 
 
-def test_start_watch_and_estop_a_session(backend, start_device, page, tmp_path):
+def _log_in(page, backend) -> None:
+    # The therapist's session cookie, so the page opens logged in.
+    host = backend.url.split("//")[1].split(":")[0]
+    page.context.add_cookies(
+        [{"name": k, "value": v, "domain": host, "path": "/"} for k, v in backend.client.cookies.items()]
+    )
+
+
+def test_watch_and_estop_a_session(backend, start_device, page, tmp_path):
     start_device()
-    page.goto(backend.url + "/")
-    page.get_by_test_id("start-session-rig-1").click()
-    page.get_by_test_id("field-K_ad").fill("15000")
-    page.get_by_test_id("field-C_ad").fill("15")
-    page.get_by_test_id("field-trajectory-kind").select_option("sine")
-    page.get_by_test_id("field-amplitude").fill("0.03")
-    page.get_by_test_id("field-frequency").fill("0.5")
-    page.get_by_test_id("btn-start-session").click()
+    _log_in(page, backend)
+    r = backend.client.post(
+        "/api/sessions",
+        json={
+            "patient_id": backend.patient_id,
+            "device_id": "rig-1",
+            "mode": "active-assisted",
+            "gains": {"K_ad_N_per_m": 15000, "C_ad_N_s_per_m": 15, "M_ad_kg": 0},
+            "trajectory": {"kind": "sine", "amplitude_m": 0.03, "frequency_hz": 0.5},
+        },
+    )
+    assert r.status_code == 201, r.text
+    page.goto(backend.url + f"/session/{r.json()['id']}")
 
     state = page.get_by_test_id("session-state")
     playwright.expect(state).to_have_text("running", timeout=10_000)

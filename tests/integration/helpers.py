@@ -11,6 +11,7 @@ from websockets.sync.client import connect
 
 def start_session(backend, *, K_ad=15000.0, C_ad=15.0, trajectory=None, device_id="rig-1", mode="active-assisted"):
     body = {
+        "patient_id": backend.patient_id,
         "device_id": device_id,
         "mode": mode,
         "gains": {"K_ad_N_per_m": K_ad, "C_ad_N_s_per_m": C_ad, "M_ad_kg": 0.0},
@@ -24,10 +25,11 @@ def start_session(backend, *, K_ad=15000.0, C_ad=15.0, trajectory=None, device_i
 def collect(backend, session_id: str, duration_s: float) -> tuple[dict[str, np.ndarray], list[dict]]:
     """Read the session's WebSocket stream for ``duration_s``; return columns and status messages."""
     url = backend.url.replace("http", "ws") + f"/api/sessions/{session_id}/stream"
+    cookie = "; ".join(f"{k}={v}" for k, v in backend.client.cookies.items())
     columns: dict[str, list[float]] = {}
     statuses = []
     deadline = time.monotonic() + duration_s
-    with connect(url, open_timeout=10) as ws:
+    with connect(url, open_timeout=10, additional_headers={"Cookie": cookie}) as ws:
         while time.monotonic() < deadline:
             try:
                 message = json.loads(ws.recv(timeout=max(0.01, deadline - time.monotonic())))

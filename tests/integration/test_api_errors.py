@@ -20,27 +20,31 @@ GOOD = {
 }
 
 
+def good(backend) -> dict:
+    return {**GOOD, "patient_id": backend.patient_id}
+
+
 def _post_raw(backend, text: str):
     return backend.client.post("/api/sessions", content=text, headers={"content-type": "application/json"})
 
 
 def test_health(backend):
-    assert backend.client.get("/api/health").json() == {"status": "ok"}
+    assert backend.anonymous().get("/api/health").json() == {"status": "ok"}
 
 
 def test_bad_requests_are_refused_and_change_nothing(backend, start_device):
     start_device()
-    r = backend.client.post("/api/sessions", json=dict(GOOD, device_id="no-such-rig"))
+    r = backend.client.post("/api/sessions", json=dict(good(backend), device_id="no-such-rig"))
     assert r.status_code == 404 and "no-such-rig" in r.json()["detail"]
-    nan_body = json.dumps(GOOD).replace("15000.0", "NaN")
+    nan_body = json.dumps(good(backend)).replace("15000.0", "NaN")
     assert "NaN" in nan_body
     r = _post_raw(backend, nan_body)
     assert r.status_code == 422 and "K_ad_N_per_m" in json.dumps(r.json()["detail"])
-    r = _post_raw(backend, json.dumps(GOOD).replace("15000.0", "Infinity"))
+    r = _post_raw(backend, json.dumps(good(backend)).replace("15000.0", "Infinity"))
     assert r.status_code == 422
-    r = backend.client.post("/api/sessions", json={**GOOD, "gains": {**GOOD["gains"], "C_ad_N_s_per_m": -1}})
+    r = backend.client.post("/api/sessions", json={**good(backend), "gains": {**GOOD["gains"], "C_ad_N_s_per_m": -1}})
     assert r.status_code == 422 and "C_ad_N_s_per_m" in json.dumps(r.json()["detail"])
-    r = backend.client.post("/api/sessions", json={**GOOD, "mode": "turbo"})
+    r = backend.client.post("/api/sessions", json={**good(backend), "mode": "turbo"})
     assert r.status_code == 422
     assert backend.client.get("/api/sessions").json() == []
     assert backend.client.get("/api/devices").json()[0]["busy_session_id"] is None
@@ -50,7 +54,7 @@ def test_bad_requests_are_refused_and_change_nothing(backend, start_device):
 def test_second_session_on_a_busy_device_is_409(backend, start_device):
     start_device()
     first = start_session(backend)
-    r = backend.client.post("/api/sessions", json=GOOD)
+    r = backend.client.post("/api/sessions", json=good(backend))
     assert r.status_code == 409 and first["id"] in r.json()["detail"]
     assert backend.client.get(f"/api/sessions/{first['id']}").json()["state"] == "running"
     assert len(backend.client.get("/api/sessions").json()) == 1

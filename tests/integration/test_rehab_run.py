@@ -10,12 +10,18 @@ import time
 
 import httpx
 
-from tests.conftest import ROOT, free_port
+from tests.conftest import PASSWORD, ROOT, free_port
 
 
-def test_rehab_run_lists_the_simulated_rig_within_10_s(site):
+def test_rehab_run_lists_the_simulated_rig_within_10_s(site, tmp_path):
     http_port, zenoh_port = free_port(), free_port()
-    env = dict(os.environ, REHAB_SITE=site, REHAB_ZENOH_LISTEN=f"tcp/127.0.0.1:{zenoh_port}")
+    env = dict(os.environ, REHAB_SITE=site, REHAB_ZENOH_LISTEN=f"tcp/127.0.0.1:{zenoh_port}", REHAB_DATA_DIR=str(tmp_path))
+    # What the README tells a new user to do first: create the first admin.
+    created = subprocess.run(
+        [sys.executable, "-m", "backend.cli", "users", "create", "--username", "admin", "--role", "admin", "--password-stdin"],
+        cwd=ROOT, env=env, input=PASSWORD + "\n", capture_output=True, text=True, timeout=60,
+    )
+    assert created.returncode == 0, created.stderr
     process = subprocess.Popen(
         [sys.executable, "-m", "backend.cli", "run", "--port", str(http_port)],
         cwd=ROOT,
@@ -25,20 +31,25 @@ def test_rehab_run_lists_the_simulated_rig_within_10_s(site):
         text=True,
     )
     started = time.monotonic()
+    client = httpx.Client(base_url=f"http://127.0.0.1:{http_port}", timeout=2)
     try:
-        assert process.stdout.readline().strip() == f"Rehab console: http://127.0.0.1:{http_port}"
+        lines = [process.stdout.readline().strip() for _ in range(2)]
+        assert f"Rehab console: http://127.0.0.1:{http_port}" in lines
         listed = None
         while time.monotonic() - started < 10.0 and listed is None:
             try:
-                devices = httpx.get(f"http://127.0.0.1:{http_port}/api/devices", timeout=2).json()
+                if not client.cookies:
+                    client.post("/api/auth/login", json={"username": "admin", "password": PASSWORD})
+                devices = client.get("/api/devices").json()
                 listed = next((d for d in devices if d["online"] and d["kind"] == "pneumatic"), None)
-            except httpx.TransportError:
+            except (httpx.TransportError, TypeError, KeyError):
                 pass
             time.sleep(0.1)
         assert listed is not None and listed["id"] == "rig-1", "no pneumatic rig within 10 s"
         page = httpx.get(f"http://127.0.0.1:{http_port}/", timeout=2)
         assert page.status_code == 200 and "<div id=\"root\"" in page.text
     finally:
+        client.close()
         process.send_signal(signal.SIGTERM)
         process.wait(timeout=10)
     # The simulated device goes with it.

@@ -91,7 +91,12 @@ def test_estop_reaches_the_device_within_100_ms_and_latches(backend, start_devic
         # Latched: a new session is refused until someone re-arms the device.
         r = backend.client.post(
             "/api/sessions",
-            json={"device_id": "rig-1", "mode": "passive", "gains": {"K_ad_N_per_m": 15000, "C_ad_N_s_per_m": 15}},
+            json={
+                "patient_id": backend.patient_id,
+                "device_id": "rig-1",
+                "mode": "passive",
+                "gains": {"K_ad_N_per_m": 15000, "C_ad_N_s_per_m": 15},
+            },
         )
         assert r.status_code == 409 and "re-arm" in r.json()["detail"]
         assert node.status.estop_latched

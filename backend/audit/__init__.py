@@ -1,0 +1,1 @@
+"""The append-only audit log: who saw or changed what, when and from where."""

@@ -1,0 +1,71 @@
+"""Write audit entries.  Entries name who, what, when (UTC) and from where, never
+the values of personal data, passwords or tokens: only ids and action names."""
+
+from __future__ import annotations
+
+from sqlalchemy.orm import Session
+
+from backend.audit.models import AuditEntry
+from backend.timeutil import utcnow
+
+__all__ = ["ACTIONS", "record"]
+
+# Every action the log knows; tests check each leaves exactly one entry.
+ACTIONS = (
+    "login",
+    "login.failed",
+    "logout",
+    "user.create",
+    "user.update",
+    "patient.list",
+    "patient.read",
+    "patient.create",
+    "patient.update",
+    "patient.anthropometrics.update",
+    "patient.limits.update",
+    "patient.assignments.update",
+    "patient.timeline.read",
+    "session.start",
+    "session.stop",
+    "session.estop",
+    "session.gains.update",
+    "session.review",
+    "session.export.csv",
+    "session.export.mcap",
+    "device.rearm",
+    "audit.search",
+)
+
+
+def record(
+    db: Session,
+    *,
+    action: str,
+    actor=None,
+    actor_username: str | None = None,
+    target_type: str = "",
+    target_id: str | int = "",
+    patient_id: int | None = None,
+    ip: str = "",
+    outcome: str = "ok",
+    commit: bool = True,
+) -> AuditEntry:
+    """Append one entry (and commit, unless the caller commits it with its change)."""
+    if action not in ACTIONS:
+        raise ValueError(f"unknown audit action {action!r}")
+    entry = AuditEntry(
+        at=utcnow(),
+        actor_id=getattr(actor, "id", None),
+        actor_username=actor_username if actor_username is not None else getattr(actor, "username", ""),
+        actor_role=getattr(actor, "role", ""),
+        action=action,
+        target_type=target_type,
+        target_id=str(target_id),
+        patient_id=patient_id,
+        ip=ip[:64],
+        outcome=outcome,
+    )
+    db.add(entry)
+    if commit:
+        db.commit()
+    return entry

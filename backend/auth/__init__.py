@@ -1,0 +1,1 @@
+"""Login sessions, password hashing, rate limiting and role checks."""

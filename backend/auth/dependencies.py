@@ -1,0 +1,68 @@
+"""FastAPI dependencies: the database session, the current user, role checks.
+
+Authorization is declared on each route::
+
+    @router.get("/x", dependencies=[Depends(require_role("admin"))])
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+from fastapi import Depends, HTTPException, Request, WebSocket
+from sqlalchemy.orm import Session
+
+from backend.auth.service import lookup
+from backend.user.models import User
+
+__all__ = ["COOKIE_NAME", "get_db", "current_user", "require_role", "client_ip", "user_from_websocket"]
+
+COOKIE_NAME = "rehab_session"
+
+
+def get_db(request: Request) -> Iterator[Session]:
+    with request.app.state.db.session() as db:
+        yield db
+
+
+def client_ip(request: Request) -> str:
+    return request.client.host if request.client else ""
+
+
+def _token(headers, cookies) -> str | None:
+    auth = headers.get("authorization", "")
+    if auth.lower().startswith("bearer "):
+        return auth[7:].strip()
+    return cookies.get(COOKIE_NAME)
+
+
+def current_user(request: Request, db: Session = Depends(get_db)) -> User:
+    """The logged-in user; 401 if there is no live session."""
+    token = _token(request.headers, request.cookies)
+    found = lookup(db, token=token, policy=request.app.state.auth_policy) if token else None
+    if found is None:
+        raise HTTPException(401, "not logged in or session expired", headers={"WWW-Authenticate": "Bearer"})
+    request.state.user, request.state.auth_session = found
+    return found[0]
+
+
+def require_role(*roles: str):
+    """A dependency that lets only users with one of ``roles`` through (403 otherwise)."""
+
+    def check(user: User = Depends(current_user)) -> User:
+        if user.role not in roles:
+            raise HTTPException(403, f"this needs the role {' or '.join(roles)}")
+        return user
+
+    check.roles = roles  # read by the access test
+    return check
+
+
+def user_from_websocket(websocket: WebSocket) -> User | None:
+    """The user of a WebSocket's cookie (browsers send it on same-origin upgrades)."""
+    token = _token(websocket.headers, websocket.cookies)
+    if not token:
+        return None
+    with websocket.app.state.db.session() as db:
+        found = lookup(db, token=token, policy=websocket.app.state.auth_policy)
+        return found[0] if found else None

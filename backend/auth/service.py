@@ -1,0 +1,98 @@
+"""Login sessions: create, look up (with inactivity and absolute limits), revoke;
+and the failed-login rate limit."""
+
+from __future__ import annotations
+
+import hashlib
+import secrets
+from dataclasses import dataclass
+from datetime import timedelta
+
+from sqlalchemy import func, or_, select
+from sqlalchemy.orm import Session
+
+from backend.auth.models import AuthSession, LoginFailure
+from backend.auth.passwords import verify_password
+from backend.timeutil import as_utc, utcnow
+from backend.user.models import User
+
+__all__ = ["AuthPolicy", "LoginRefused", "login", "lookup", "revoke", "token_sha256"]
+
+
+@dataclass(frozen=True)
+class AuthPolicy:
+    inactivity_timeout_s: float = 30 * 60
+    absolute_lifetime_s: float = 12 * 3600
+    max_failures_per_minute: int = 5
+    # Writing last_seen on every request would make every GET a write.
+    touch_interval_s: float = 30.0
+
+
+class LoginRefused(Exception):
+    """``status`` 401 (bad credentials) or 429 (rate limited)."""
+
+    def __init__(self, status: int, message: str, retry_after_s: int | None = None):
+        super().__init__(message)
+        self.status = status
+        self.message = message
+        self.retry_after_s = retry_after_s
+
+
+def token_sha256(token: str) -> str:
+    return hashlib.sha256(token.encode()).hexdigest()
+
+
+def login(db: Session, *, username: str, password: str, ip: str, policy: AuthPolicy) -> tuple[User, str]:
+    """Check the credentials and open a session; returns the user and the token.
+
+    Raises
+    ------
+    LoginRefused
+        401 for a wrong username or password or an inactive account, 429 when
+        the account or the address had more than the allowed failures in the
+        last minute (checked before the password, so guessing stops).
+    """
+    since = utcnow() - timedelta(seconds=60)
+    failures = db.scalar(
+        select(func.count()).select_from(LoginFailure).where(
+            LoginFailure.at >= since, or_(LoginFailure.username == username, LoginFailure.ip == ip)
+        )
+    )
+    if failures >= policy.max_failures_per_minute:
+        raise LoginRefused(429, "too many failed logins; try again in a minute", retry_after_s=60)
+    user = db.scalar(select(User).where(User.username == username))
+    ok = verify_password(password, user.password_hash if user else None)
+    if not ok or user is None or not user.active:
+        db.add(LoginFailure(username=username[:64], ip=ip[:64], at=utcnow()))
+        db.commit()
+        raise LoginRefused(401, "invalid username or password")
+    token = secrets.token_urlsafe(32)
+    now = utcnow()
+    db.add(AuthSession(token_sha256=token_sha256(token), user_id=user.id, created_at=now, last_seen_at=now))
+    db.commit()
+    return user, token
+
+
+def lookup(db: Session, *, token: str, policy: AuthPolicy) -> tuple[User, AuthSession] | None:
+    """The user of a live session token, or None if unknown, revoked or expired."""
+    auth = db.scalar(select(AuthSession).where(AuthSession.token_sha256 == token_sha256(token)))
+    if auth is None or auth.revoked_at is not None:
+        return None
+    now = utcnow()
+    if (now - as_utc(auth.created_at)).total_seconds() > policy.absolute_lifetime_s:
+        return None
+    idle_s = (now - as_utc(auth.last_seen_at)).total_seconds()
+    if idle_s > policy.inactivity_timeout_s:
+        return None
+    user = db.get(User, auth.user_id)
+    if user is None or not user.active:
+        return None
+    if idle_s > policy.touch_interval_s:
+        auth.last_seen_at = now
+        db.commit()
+    return user, auth
+
+
+def revoke(db: Session, *, auth: AuthSession) -> None:
+    auth.revoked_at = utcnow()
+    db.commit()

@@ -1,0 +1,1 @@
+"""Patient profiles: demographics, anthropometrics, clinical limits, assignments."""
