@@ -1,6 +1,7 @@
 # The two set-up commands of the README: `make run` and `make test`.
 # Each installs what it needs first (venv, npm packages, the frontend build,
-# Debian's chromium for the browser tests), then runs.
+# Debian's chromium for the browser tests, PostgreSQL for the database tests),
+# then runs.
 
 PYTHON ?= python3
 VENV := .venv
@@ -8,17 +9,17 @@ PY := $(VENV)/bin/python
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 FRONTEND_SRC := $(shell find frontend/src frontend/index.html frontend/vite.config.ts frontend/tsconfig*.json -type f 2>/dev/null)
 
-.PHONY: run test test-slow bench venv frontend chromium clean
+.PHONY: run test test-slow bench venv frontend chromium postgres clean
 
 run: venv frontend
 	$(VENV)/bin/rehab run
 
-test: venv frontend chromium
+test: venv frontend chromium postgres
 	cd frontend && npm test
 	$(PY) -m pytest -m "not slow"
 
 # Opt-in: soak and long tests (marker `slow`).
-test-slow: venv frontend chromium
+test-slow: venv frontend chromium postgres
 	$(PY) -m pytest -m slow
 
 bench: venv
@@ -43,6 +44,10 @@ frontend/dist/index.html: frontend/node_modules/.installed $(FRONTEND_SRC)
 
 chromium:
 	@command -v chromium >/dev/null || { $(SUDO) apt-get update -qq && $(SUDO) env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium; }
+
+# The PostgreSQL tests start their own throw-away server from Debian's binaries.
+postgres:
+	@ls /usr/lib/postgresql/*/bin/initdb >/dev/null 2>&1 || { $(SUDO) apt-get update -qq && $(SUDO) env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq postgresql; }
 
 clean:
 	rm -rf $(VENV) frontend/node_modules frontend/dist

@@ -173,3 +173,20 @@ def start_device(backend):
     yield start
     for node in nodes:
         node.stop()
+
+
+@pytest.fixture(scope="session")
+def postgres_server():
+    from tests.pg import PostgresServer
+
+    server = PostgresServer(free_port())
+    yield server
+    server.stop()
+
+
+@pytest.fixture(params=["sqlite", "postgresql"])
+def database_url(request, tmp_path):
+    """An empty database of each kind: the same tests run on SQLite and PostgreSQL."""
+    if request.param == "sqlite":
+        return f"sqlite:///{tmp_path / 'rehab.db'}"
+    return request.getfixturevalue("postgres_server").create_database()
