@@ -3,12 +3,47 @@ import type { Device, SessionCreate, SessionRead } from './types';
 /** Error from the API, carrying the HTTP status (0 = no response) and a readable message. */
 export class ApiError extends Error {
   readonly status: number;
+  /** From a `Retry-After` header (429, 503): seconds to wait, when the server said. */
+  readonly retryAfterS: number | null;
+  /** The parsed error body (e.g. FastAPI's `{"detail": [...]}`), for per-field messages. */
+  readonly body: unknown;
 
-  constructor(status: number, message: string) {
+  constructor(status: number, message: string, retryAfterS: number | null = null, body: unknown = undefined) {
     super(message);
     this.name = 'ApiError';
     this.status = status;
+    this.retryAfterS = retryAfterS;
+    this.body = body;
   }
+}
+
+/**
+ * Seconds from a `Retry-After` header: either delay-seconds or an HTTP date.
+ * Null when absent or unreadable; never negative.
+ */
+export function parseRetryAfter(header: string | null, nowMs: number = Date.now()): number | null {
+  if (header === null) return null;
+  const text = header.trim();
+  if (text === '') return null;
+  if (/^\d+$/.test(text)) return Number(text);
+  const at = Date.parse(text);
+  if (Number.isNaN(at)) return null;
+  return Math.max(0, Math.ceil((at - nowMs) / 1000));
+}
+
+type UnauthorizedHandler = (err: ApiError) => void;
+let onUnauthorized: UnauthorizedHandler | null = null;
+
+/**
+ * Called on any 401 answer (session expired or never signed in), except from
+ * requests made with `authRedirect: false` (sign-in itself, the start-up check).
+ * Returns a function that removes the handler.
+ */
+export function setUnauthorizedHandler(handler: UnauthorizedHandler | null): () => void {
+  onUnauthorized = handler;
+  return () => {
+    if (onUnauthorized === handler) onUnauthorized = null;
+  };
 }
 
 interface ValidationItem {
@@ -50,15 +85,17 @@ export function formatErrorDetail(body: unknown, status: number, statusText = ''
 }
 
 export interface RequestOptions {
-  method?: 'GET' | 'POST';
+  method?: 'GET' | 'POST' | 'PUT' | 'PATCH' | 'DELETE';
   body?: unknown;
   signal?: AbortSignal;
   /** Safety commands must not hang silently; default 8 s. */
   timeoutMs?: number;
+  /** false: a 401 is only thrown, not reported to the unauthorized handler. Default true. */
+  authRedirect?: boolean;
 }
 
 export async function request<T>(path: string, opts: RequestOptions = {}): Promise<T> {
-  const { method = 'GET', body, timeoutMs = 8000 } = opts;
+  const { method = 'GET', body, timeoutMs = 8000, authRedirect = true } = opts;
   const timeout = AbortSignal.timeout(timeoutMs);
   const signal = opts.signal ? AbortSignal.any([opts.signal, timeout]) : timeout;
   let res: Response;
@@ -85,9 +122,30 @@ export async function request<T>(path: string, opts: RequestOptions = {}): Promi
       parsed = undefined;
     }
   }
-  if (!res.ok) throw new ApiError(res.status, formatErrorDetail(parsed, res.status, res.statusText));
+  if (!res.ok) {
+    const err = new ApiError(
+      res.status,
+      formatErrorDetail(parsed, res.status, res.statusText),
+      parseRetryAfter(res.headers.get('Retry-After')),
+      parsed,
+    );
+    if (res.status === 401 && authRedirect) onUnauthorized?.(err);
+    throw err;
+  }
   if (text && parsed === undefined) throw new ApiError(res.status, 'The server sent a response that is not JSON');
   return parsed as T;
+}
+
+/**
+ * Sessions belong to a patient. The New session page is opened as
+ * `/session/new?patient=<id>`; when the form's request carries no `patient_id`,
+ * take it from that query parameter. An explicit `patient_id` always wins.
+ */
+export function withPatientFromUrl(body: SessionCreate, search: string): SessionCreate {
+  if (body.patient_id !== undefined) return body;
+  const raw = new URLSearchParams(search).get('patient');
+  if (raw === null || !/^\d+$/.test(raw.trim())) return body;
+  return { ...body, patient_id: Number(raw.trim()) };
 }
 
 export const api = {
@@ -96,12 +154,42 @@ export const api = {
   listSessions: (signal?: AbortSignal) => request<SessionRead[]>('/api/sessions', { signal }),
   getSession: (id: string, signal?: AbortSignal) =>
     request<SessionRead>(`/api/sessions/${encodeURIComponent(id)}`, { signal }),
-  createSession: (body: SessionCreate) => request<SessionRead>('/api/sessions', { method: 'POST', body }),
+  createSession: (body: SessionCreate) =>
+    request<SessionRead>('/api/sessions', { method: 'POST', body: withPatientFromUrl(body, window.location.search) }),
   stopSession: (id: string) =>
     request<SessionRead>(`/api/sessions/${encodeURIComponent(id)}/stop`, { method: 'POST' }),
   estopSession: (id: string) =>
     request<SessionRead>(`/api/sessions/${encodeURIComponent(id)}/estop`, { method: 'POST' }),
 };
+
+/**
+ * Per-field messages from a FastAPI 422 body: `loc` `["body", "height_m"]` goes to
+ * field `height_m` when `fields` has it. Items that match no field are returned
+ * in `rest` as readable lines.
+ */
+export function fieldErrorsFrom422<F extends string>(
+  body: unknown,
+  fields: readonly F[],
+): { fields: Partial<Record<F, string>>; rest: string[] } {
+  const out: { fields: Partial<Record<F, string>>; rest: string[] } = { fields: {}, rest: [] };
+  const detail = body !== null && typeof body === 'object' ? (body as { detail?: unknown }).detail : undefined;
+  if (!Array.isArray(detail)) return out;
+  for (const item of detail) {
+    const { loc, msg } = (item ?? {}) as ValidationItem;
+    const text = typeof msg === 'string' ? msg : JSON.stringify(item);
+    const parts = Array.isArray(loc) ? loc.map(String) : [];
+    if (parts.length > 1 && ['body', 'query', 'path'].includes(parts[0] ?? '')) parts.shift();
+    const field = parts[0] as F | undefined;
+    if (field !== undefined && parts.length === 1 && fields.includes(field) && !out.fields[field]) {
+      // Pydantic prefixes custom messages with "Value error, "; not useful to a clinician.
+      out.fields[field] = text.replace(/^Value error, /, '');
+    } else {
+      const where = formatLoc(loc);
+      out.rest.push(where ? `${where}: ${text}` : text);
+    }
+  }
+  return out;
+}
 
 /** Message for any thrown value, for display. */
 export function errorMessage(err: unknown): string {

@@ -35,6 +35,8 @@ export interface Trajectory {
 }
 
 export interface SessionCreate {
+  /** Required by the server; filled from `?patient=` by the client when absent. */
+  patient_id?: number;
   device_id: string;
   mode: SessionMode;
   gains: Gains;
@@ -69,6 +71,10 @@ export interface SessionRead {
   stop_reason: string | null;
   stats: SessionStats;
   device_flags: DeviceFlags;
+  /** Added with clinical records; optional so older payloads still parse. */
+  patient_id?: number;
+  therapist_id?: number | null;
+  recording?: { available: boolean; duration_s: number | null };
 }
 
 /** One telemetry batch: parallel arrays, metres / newtons / seconds. */

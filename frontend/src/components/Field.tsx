@@ -1,4 +1,4 @@
-import { useId, type InputHTMLAttributes, type ReactNode, type SelectHTMLAttributes } from 'react';
+import { useId, type ComponentProps, type ReactNode } from 'react';
 
 interface FieldShellProps {
   label: ReactNode;
@@ -41,7 +41,7 @@ export function TextField({
   hint,
   error,
   ...input
-}: FieldShellProps & Omit<InputHTMLAttributes<HTMLInputElement>, 'id'>) {
+}: FieldShellProps & Omit<ComponentProps<'input'>, 'id'>) {
   const id = useId();
   return (
     <Shell id={id} label={label} unit={unit} hint={hint} error={error}>
@@ -63,13 +63,33 @@ export function SelectField({
   error,
   children,
   ...select
-}: FieldShellProps & Omit<SelectHTMLAttributes<HTMLSelectElement>, 'id'>) {
+}: FieldShellProps & Omit<ComponentProps<'select'>, 'id'>) {
   const id = useId();
   return (
     <Shell id={id} label={label} unit={unit} hint={hint} error={error}>
       <select id={id} aria-invalid={error ? true : undefined} aria-describedby={describedBy(id, hint, error)} {...select}>
         {children}
       </select>
+    </Shell>
+  );
+}
+
+export function TextAreaField({
+  label,
+  unit,
+  hint,
+  error,
+  ...textarea
+}: FieldShellProps & Omit<ComponentProps<'textarea'>, 'id'>) {
+  const id = useId();
+  return (
+    <Shell id={id} label={label} unit={unit} hint={hint} error={error}>
+      <textarea
+        id={id}
+        aria-invalid={error ? true : undefined}
+        aria-describedby={describedBy(id, hint, error)}
+        {...textarea}
+      />
     </Shell>
   );
 }

@@ -1,11 +1,14 @@
 import { Link } from 'react-router-dom';
 import type { SessionRead } from '../api/types';
+import { useUser } from '../auth/AuthContext';
+import { canStopSessions } from '../auth/roles';
 import { useActiveSessions } from '../session/ActiveSessions';
 import { useSessionCommands } from '../session/useSessionCommands';
 import { Button } from './Button';
 
 function SafetyRow({ session }: { session: SessionRead }) {
   const { stop, estop, pending, error } = useSessionCommands(session.id);
+  const mayStop = canStopSessions(useUser());
   return (
     <div className="safety-row" data-session-id={session.id}>
       {/* The whole label links to the live page, so truncation never hides the link. */}
@@ -13,9 +16,11 @@ function SafetyRow({ session }: { session: SessionRead }) {
         Session running on <span className="mono">{session.device_id}</span> · {session.mode}
       </Link>
       <div className="safety-actions">
-        <Button variant="stop" onClick={stop} disabled={pending === 'stop'} data-testid="safety-stop">
-          Stop
-        </Button>
+        {mayStop && (
+          <Button variant="stop" onClick={stop} disabled={pending === 'stop'} data-testid="safety-stop">
+            Stop
+          </Button>
+        )}
         {/* Never disabled: repeated presses are harmless, a blocked one is not. */}
         <Button variant="estop" onClick={estop} data-testid="safety-estop">
           E-STOP

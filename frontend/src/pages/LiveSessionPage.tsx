@@ -8,6 +8,8 @@ import { Alert, Card } from '../components/Card';
 import { LiveChart } from '../components/LiveChart';
 import { SessionStateBadge, StatusBadge, type Tone } from '../components/StatusBadge';
 import { RollingSampleBuffer } from '../lib/sampleBuffer';
+import { useUser } from '../auth/AuthContext';
+import { canStopSessions } from '../auth/roles';
 import { useActiveSessions } from '../session/ActiveSessions';
 import { useSessionCommands } from '../session/useSessionCommands';
 
@@ -34,6 +36,16 @@ function SessionHeader({ session }: { session: SessionRead }) {
   const t = session.trajectory;
   return (
     <dl className="kv-inline" data-testid="session-info">
+      {session.patient_id !== undefined && (
+        <div>
+          <dt>Patient</dt>
+          <dd>
+            <Link to={`/patients/${session.patient_id}`} data-testid="session-patient-link">
+              Patient #{session.patient_id}
+            </Link>
+          </dd>
+        </div>
+      )}
       <div>
         <dt>Device</dt>
         <dd className="mono" data-testid="session-device">
@@ -130,6 +142,9 @@ const STREAM_LABEL: Record<StreamStatus, { tone: Tone; label: string }> = {
 
 export function LiveSessionPage() {
   const { id = '' } = useParams();
+  const user = useUser();
+  // Viewers watch; Stop is not theirs (the server answers 403). E-STOP is for everyone.
+  const mayStop = canStopSessions(user);
   const { update } = useActiveSessions();
   const [session, setSession] = useState<SessionRead | null>(null);
   const [loadError, setLoadError] = useState<string | null>(null);
@@ -199,15 +214,22 @@ export function LiveSessionPage() {
               {loadError ? 'unknown' : 'loading'}
             </span>
           )}
+          {!mayStop && (
+            <span className="badge badge-neutral" data-testid="viewer-badge">
+              watching (read-only)
+            </span>
+          )}
           <span className="spacer" />
-          <Button
-            variant="stop"
-            onClick={commands.stop}
-            disabled={!running || commands.pending === 'stop'}
-            data-testid="btn-stop"
-          >
-            Stop
-          </Button>
+          {mayStop && (
+            <Button
+              variant="stop"
+              onClick={commands.stop}
+              disabled={!running || commands.pending === 'stop'}
+              data-testid="btn-stop"
+            >
+              Stop
+            </Button>
+          )}
           {/* Never disabled: the client's idea of the state may be stale. */}
           <Button variant="estop" onClick={commands.estop} data-testid="btn-estop">
             E-STOP
@@ -235,7 +257,12 @@ export function LiveSessionPage() {
           {session.stop_reason ? `Reason: ${session.stop_reason}. ` : ''}
           {buffer.total > 0
             ? 'The chart shows the last data received.'
-            : 'No live data was received on this page before the session ended.'}
+            : 'No live data was received on this page before the session ended.'}{' '}
+          {session.recording?.available !== false && (
+            <Link to={`/sessions/${encodeURIComponent(session.id)}/review`} data-testid="link-review">
+              Review the recording
+            </Link>
+          )}
         </Alert>
       )}
 

@@ -24,7 +24,9 @@ export function useSessionCommands(sessionId: string, onResult?: (s: SessionRead
         // No answer, or a server fault: the rig may still be moving. A 4xx means the
         // server answered (e.g. the session had already ended).
         const noAnswer = !(err instanceof ApiError) || err.status === 0 || err.status >= 500;
-        const extra = cmd === 'estop' && noAnswer ? ' Use the hardware emergency stop now.' : '';
+        // Refused (not allowed / not signed in): nothing was stopped either.
+        const refused = err instanceof ApiError && (err.status === 401 || err.status === 403);
+        const extra = cmd === 'estop' && (noAnswer || refused) ? ' Use the hardware emergency stop now.' : '';
         setError(`${what} request failed: ${errorMessage(err)}.${extra}`);
       } finally {
         setPending(null);

@@ -1,0 +1,109 @@
+import { afterEach, describe, expect, it, vi } from 'vitest';
+import { ApiError, fieldErrorsFrom422, parseRetryAfter, request, setUnauthorizedHandler, withPatientFromUrl } from './client';
+import type { SessionCreate } from './types';
+
+describe('parseRetryAfter', () => {
+  it('reads seconds and HTTP dates', () => {
+    expect(parseRetryAfter('30')).toBe(30);
+    expect(parseRetryAfter(' 0 ')).toBe(0);
+    const now = Date.parse('Sun, 13 Dec 2026 06:00:00 GMT');
+    expect(parseRetryAfter('Sun, 13 Dec 2026 06:00:45 GMT', now)).toBe(45);
+    expect(parseRetryAfter('Sun, 13 Dec 2026 05:00:00 GMT', now)).toBe(0);
+  });
+  it('is null when absent or unreadable', () => {
+    expect(parseRetryAfter(null)).toBeNull();
+    expect(parseRetryAfter('')).toBeNull();
+    expect(parseRetryAfter('soon')).toBeNull();
+  });
+});
+
+describe('401 handling', () => {
+  afterEach(() => {
+    vi.unstubAllGlobals();
+    setUnauthorizedHandler(null);
+  });
+  const answer = (status: number, body: unknown, headers: Record<string, string> = {}) =>
+    vi.stubGlobal('fetch', vi.fn(async () => new Response(JSON.stringify(body), { status, headers })));
+
+  it('reports a 401 to the handler and still throws', async () => {
+    const seen: ApiError[] = [];
+    setUnauthorizedHandler((e) => seen.push(e));
+    answer(401, { detail: 'not logged in or session expired' });
+    await expect(request('/api/patients')).rejects.toMatchObject({ status: 401 });
+    expect(seen).toHaveLength(1);
+    expect(seen[0]?.message).toBe('not logged in or session expired');
+  });
+
+  it('does not report a 401 of a request that opted out (sign-in)', async () => {
+    const handler = vi.fn();
+    setUnauthorizedHandler(handler);
+    answer(401, { detail: 'invalid username or password' });
+    await expect(request('/api/auth/login', { method: 'POST', body: {}, authRedirect: false })).rejects.toMatchObject({
+      status: 401,
+    });
+    expect(handler).not.toHaveBeenCalled();
+  });
+
+  it('does not report a 403 or 429', async () => {
+    const handler = vi.fn();
+    setUnauthorizedHandler(handler);
+    answer(403, { detail: 'this needs the role admin' });
+    await expect(request('/api/users')).rejects.toMatchObject({ status: 403 });
+    answer(429, { detail: 'too many attempts' }, { 'Retry-After': '17' });
+    await expect(request('/api/auth/login', { method: 'POST', authRedirect: false })).rejects.toMatchObject({
+      status: 429,
+      retryAfterS: 17,
+    });
+    expect(handler).not.toHaveBeenCalled();
+  });
+
+  it('removing a handler only removes that one', () => {
+    const a = vi.fn();
+    const b = vi.fn();
+    const offA = setUnauthorizedHandler(a);
+    setUnauthorizedHandler(b);
+    offA(); // stale cleanup must not remove b
+    answer(401, {});
+    return request('/x').catch(() => {
+      expect(b).toHaveBeenCalledTimes(1);
+      expect(a).not.toHaveBeenCalled();
+    });
+  });
+});
+
+describe('withPatientFromUrl', () => {
+  const body: SessionCreate = {
+    device_id: 'rig-1',
+    mode: 'passive',
+    gains: { K_ad_N_per_m: 1, C_ad_N_s_per_m: 1, M_ad_kg: 0 },
+    trajectory: { kind: 'hold', amplitude_m: 0 },
+  };
+  it('adds patient_id from ?patient=', () => {
+    expect(withPatientFromUrl(body, '?device=rig-1&patient=12')).toEqual({ ...body, patient_id: 12 });
+  });
+  it('keeps an explicit patient_id and ignores junk', () => {
+    expect(withPatientFromUrl({ ...body, patient_id: 3 }, '?patient=12').patient_id).toBe(3);
+    expect(withPatientFromUrl(body, '?patient=abc')).toBe(body);
+    expect(withPatientFromUrl(body, '')).toBe(body);
+  });
+});
+
+describe('fieldErrorsFrom422', () => {
+  it('puts messages on named fields and keeps the rest', () => {
+    const body = {
+      detail: [
+        { loc: ['body', 'height_m'], msg: 'Input should be less than or equal to 2.5' },
+        { loc: ['body', 'birth_date'], msg: 'Value error, birth date is in the future' },
+        { loc: ['body'], msg: 'Value error, stroke_m must lie within the device range' },
+        { loc: ['body', 'limits', 'x'], msg: 'deep' },
+      ],
+    };
+    expect(fieldErrorsFrom422(body, ['height_m', 'birth_date', 'name'] as const)).toEqual({
+      fields: { height_m: 'Input should be less than or equal to 2.5', birth_date: 'birth date is in the future' },
+      rest: ['body: Value error, stroke_m must lie within the device range', 'limits → x: deep'],
+    });
+  });
+  it('copes with a string detail', () => {
+    expect(fieldErrorsFrom422({ detail: 'nope' }, ['a'])).toEqual({ fields: {}, rest: [] });
+  });
+});

@@ -1,0 +1,395 @@
+import { useCallback, useEffect, useMemo, useRef, useState } from 'react';
+import { Link, useParams } from 'react-router-dom';
+import { ApiError, api, errorMessage } from '../api/client';
+import { recordings } from '../api/records';
+import type { RecordingEvent, RecordingSeries, RecordingSummary } from '../api/recordTypes';
+import { Button } from '../components/Button';
+import { Alert, Card } from '../components/Card';
+import { EVENT_STYLE, ReviewChart, type ChartColumns } from '../components/ReviewChart';
+import { SessionStateBadge } from '../components/StatusBadge';
+import { fixed, formatDateTime } from '../lib/format';
+import { MAX_SERIES_POINTS } from '../lib/query';
+import {
+  around,
+  channelColumns,
+  clampWindow,
+  fullWindow,
+  pan,
+  sameWindow,
+  zoomOut,
+  type TimeWindow,
+} from '../lib/reviewWindow';
+import { channelLabel, displayUnit, formatDisplay, sortChannels } from '../lib/units';
+import { useLoad } from '../lib/useLoad';
+
+const UNIT_COLOR: Record<string, string> = {
+  mm: '#0b4fc4',
+  '°': '#0b4fc4',
+  'mm/s': '#6b3fd4',
+  '°/s': '#6b3fd4',
+  N: '#12733a',
+  'N·m': '#12733a',
+  bar: '#b35c00',
+};
+const OTHER_COLOR = '#3b4657';
+/** Refetch this long after the last zoom / pan, so a burst of clicks costs one request. */
+const REFETCH_DELAY_MS = 150;
+
+function SummaryCard({ summary, channels }: { summary: RecordingSummary; channels: string[] }) {
+  const events = Object.entries(summary.events ?? {});
+  return (
+    <Card title="Summary">
+      <dl className="kv" data-testid="review-summary">
+        <dt>Duration [s]</dt>
+        <dd data-testid="summary-duration">{fixed(summary.duration_s, 1)}</dd>
+        <dt>Frames</dt>
+        <dd data-testid="summary-frames">{summary.frames}</dd>
+        <dt>Lost frames</dt>
+        <dd data-testid="summary-lost-frames">{summary.lost_frames}</dd>
+        <dt>Tracking error RMS [mm]</dt>
+        <dd data-testid="summary-tracking-error">{fixed(summary.tracking_error_rms_mm, 2)}</dd>
+        <dt>Peak force [N]</dt>
+        <dd data-testid="summary-peak-force">{fixed(summary.peak_force_N, 1)}</dd>
+        <dt>Events</dt>
+        <dd data-testid="summary-events">
+          {events.length === 0 ? 'none' : events.map(([k, n]) => `${k} ${n}`).join(' · ')}
+        </dd>
+      </dl>
+      <h3 style={{ marginTop: 'var(--space-5)' }}>Channels</h3>
+      <div className="table-wrap">
+        <table className="table table-compact" data-testid="review-channel-stats">
+          <thead>
+            <tr>
+              <th scope="col">Channel</th>
+              <th scope="col" className="num">
+                min
+              </th>
+              <th scope="col" className="num">
+                max
+              </th>
+              <th scope="col" className="num">
+                mean
+              </th>
+              <th scope="col" className="num">
+                RMS
+              </th>
+            </tr>
+          </thead>
+          <tbody>
+            {channels.map((name) => {
+              const c = summary.channels[name];
+              if (!c) return null;
+              const du = displayUnit(c.unit);
+              return (
+                <tr key={name}>
+                  <th scope="row">
+                    {channelLabel(name)} <span className="muted">[{du.unit}]</span>
+                  </th>
+                  <td className="num">{formatDisplay(c.min, du)}</td>
+                  <td className="num">{formatDisplay(c.max, du)}</td>
+                  <td className="num">{formatDisplay(c.mean, du)}</td>
+                  <td className="num">{formatDisplay(c.rms, du)}</td>
+                </tr>
+              );
+            })}
+          </tbody>
+        </table>
+      </div>
+    </Card>
+  );
+}
+
+function EventsCard({ events, onPick }: { events: RecordingEvent[]; onPick: (e: RecordingEvent) => void }) {
+  return (
+    <Card title="Events">
+      {events.length === 0 ? (
+        <p className="muted" data-testid="review-events">
+          No events recorded.
+        </p>
+      ) : (
+        <div className="table-wrap events-wrap">
+          <table className="table table-compact" data-testid="review-events">
+            <thead>
+              <tr>
+                <th scope="col" className="num">
+                  t [s]
+                </th>
+                <th scope="col">Kind</th>
+                <th scope="col">Detail</th>
+              </tr>
+            </thead>
+            <tbody>
+              {events.map((e, i) => (
+                <tr key={i}>
+                  <td className="num">
+                    <button type="button" className="linklike" onClick={() => onPick(e)} title="Zoom to this event">
+                      {fixed(e.t_s, 3)}
+                    </button>
+                  </td>
+                  <td>
+                    <span className="event-key" style={{ borderColor: (EVENT_STYLE[e.kind] ?? { color: '#8a4b00' }).color }} />
+                    {e.kind}
+                  </td>
+                  <td>{e.detail}</td>
+                </tr>
+              ))}
+            </tbody>
+          </table>
+        </div>
+      )}
+    </Card>
+  );
+}
+
+export function SessionReviewPage() {
+  const { id = '' } = useParams();
+  const session = useLoad((signal) => api.getSession(id, signal), [id]);
+  const summary = useLoad((signal) => recordings.summary(id, signal), [id]);
+  const events = useLoad((signal) => recordings.events(id, signal), [id]);
+
+  const duration = summary.data?.duration_s ?? session.data?.recording?.duration_s ?? null;
+  const channels = useMemo(() => {
+    const s = summary.data;
+    if (!s) return [];
+    const units = Object.fromEntries(Object.entries(s.channels).map(([k, v]) => [k, v.unit]));
+    return sortChannels(Object.keys(s.channels), units);
+  }, [summary.data]);
+
+  const [view, setView] = useState<TimeWindow | null>(null);
+  const [series, setSeries] = useState<RecordingSeries | null>(null);
+  const [seriesError, setSeriesError] = useState<string | null>(null);
+  const [fetching, setFetching] = useState(false);
+  const chartsRef = useRef<HTMLDivElement>(null);
+
+  // Start on the whole recording once its length is known.
+  useEffect(() => {
+    if (duration !== null && view === null) setView(fullWindow(duration));
+  }, [duration, view]);
+
+  // Fetch the series for the visible window (debounced; the previous request is aborted).
+  const channelKey = channels.join(',');
+  useEffect(() => {
+    if (!view || channels.length === 0) return;
+    const ctrl = new AbortController();
+    const timer = setTimeout(() => {
+      const width = chartsRef.current?.clientWidth ?? 1200;
+      setFetching(true);
+      recordings
+        .series(id, channels, view, Math.min(MAX_SERIES_POINTS, Math.max(200, Math.round(width))), duration, ctrl.signal)
+        .then((s) => {
+          setSeries(s);
+          setSeriesError(null);
+        })
+        .catch((err: unknown) => {
+          if (!ctrl.signal.aborted) setSeriesError(errorMessage(err));
+        })
+        .finally(() => {
+          if (!ctrl.signal.aborted) setFetching(false);
+        });
+    }, REFETCH_DELAY_MS);
+    return () => {
+      clearTimeout(timer);
+      ctrl.abort();
+    };
+    // channelKey stands for channels.
+  }, [id, view?.t0, view?.t1, channelKey, duration]);
+
+  const zoomTo = useCallback(
+    (w: TimeWindow) => {
+      if (duration === null) return;
+      const next = clampWindow(w, duration);
+      setView((v) => (v && sameWindow(v, next) ? v : next));
+    },
+    [duration],
+  );
+  const reset = useCallback(() => {
+    if (duration !== null) zoomTo(fullWindow(duration));
+  }, [duration, zoomTo]);
+
+  const columns = useMemo(() => {
+    const out: Record<string, ChartColumns> = {};
+    for (const name of channels) {
+      const du = displayUnit(summary.data?.channels[name]?.unit ?? series?.channels[name]?.unit ?? '');
+      out[name] = series ? channelColumns(series, name, du) : [[], [], [], []];
+    }
+    return out;
+  }, [series, channels, summary.data]);
+
+  const s = session.data;
+  const notFound = session.cause instanceof ApiError && session.cause.status === 404;
+  const noRecording =
+    (s?.recording && !s.recording.available) ||
+    (summary.cause instanceof ApiError && (summary.cause.status === 404 || summary.cause.status === 409));
+  const eventList = events.data ?? [];
+  const zoomed = view !== null && duration !== null && !sameWindow(view, fullWindow(duration));
+
+  return (
+    <>
+      <Card className="session-head">
+        <div className="page-header">
+          <h1>Session review</h1>
+          {s && <SessionStateBadge state={s.state} testId="review-state" />}
+          <span className="spacer" />
+          <a
+            className="btn"
+            href={noRecording ? undefined : recordings.csvUrl(id)}
+            download
+            aria-disabled={noRecording ? true : undefined}
+            data-testid="btn-export-csv"
+          >
+            Export CSV
+          </a>
+          <a
+            className="btn"
+            href={noRecording ? undefined : recordings.mcapUrl(id)}
+            download
+            aria-disabled={noRecording ? true : undefined}
+            data-testid="btn-export-mcap"
+          >
+            Export MCAP
+          </a>
+        </div>
+        {s && (
+          <dl className="kv-inline" data-testid="review-info">
+            {s.patient_id !== undefined && (
+              <div>
+                <dt>Patient</dt>
+                <dd>
+                  <Link to={`/patients/${s.patient_id}`} data-testid="review-patient">
+                    Patient #{s.patient_id}
+                  </Link>
+                </dd>
+              </div>
+            )}
+            <div>
+              <dt>Device</dt>
+              <dd className="mono">{s.device_id}</dd>
+            </div>
+            <div>
+              <dt>Mode</dt>
+              <dd>{s.mode}</dd>
+            </div>
+            <div>
+              <dt>Gains</dt>
+              <dd className="num">
+                K {s.gains.K_ad_N_per_m} N/m · C {s.gains.C_ad_N_s_per_m} N·s/m · M {s.gains.M_ad_kg} kg
+              </dd>
+            </div>
+            <div>
+              <dt>Started</dt>
+              <dd>{formatDateTime(s.started_at)}</dd>
+            </div>
+            <div>
+              <dt>Ended</dt>
+              <dd>
+                {s.stopped_at ? formatDateTime(s.stopped_at) : '—'}
+                {s.stop_reason ? ` (${s.stop_reason})` : ''}
+              </dd>
+            </div>
+            {s.state === 'running' && (
+              <div>
+                <dt>Live</dt>
+                <dd>
+                  <Link to={`/session/${encodeURIComponent(s.id)}`}>Open the live view</Link>
+                </dd>
+              </div>
+            )}
+          </dl>
+        )}
+      </Card>
+
+      {session.error && (
+        <Alert tone="danger" title={notFound ? 'Session not found' : 'Could not load the session'} testId="review-error">
+          {notFound ? 'There is no such session, or its patient is not shared with you.' : session.error}
+        </Alert>
+      )}
+      {noRecording && !notFound && (
+        <Alert tone="info" title="No recording" testId="review-no-recording">
+          This session has no recording to review.
+        </Alert>
+      )}
+      {summary.error && !noRecording && !notFound && (
+        <Alert tone="danger" title="Could not load the recording summary">
+          {summary.error}
+        </Alert>
+      )}
+      {seriesError && (
+        <Alert tone="danger" title="Could not load the chart data" testId="review-series-error">
+          {seriesError}
+        </Alert>
+      )}
+
+      {summary.data && !noRecording && (
+        <div className="grid-2">
+          <Card
+            title={
+              <>
+                Recorded channels{' '}
+                <span className="muted" data-testid="review-window">
+                  {view ? `${fixed(view.t0, 2)}–${fixed(view.t1, 2)} s` : ''}
+                  {duration !== null ? ` of ${fixed(duration, 2)} s` : ''}
+                </span>{' '}
+                {fetching && <span className="muted">· loading…</span>}
+              </>
+            }
+          >
+            <div className="review-toolbar">
+              <Button small onClick={() => view && duration !== null && zoomTo(pan(view, -0.5, duration))} disabled={!zoomed}>
+                ◀ Earlier
+              </Button>
+              <Button small onClick={() => view && duration !== null && zoomTo(pan(view, 0.5, duration))} disabled={!zoomed}>
+                Later ▶
+              </Button>
+              <Button
+                small
+                onClick={() => view && duration !== null && zoomTo(zoomOut(view, duration))}
+                disabled={!zoomed}
+                data-testid="review-zoom-out"
+              >
+                Zoom out
+              </Button>
+              <Button small onClick={reset} disabled={!zoomed} data-testid="review-zoom-reset">
+                Show all
+              </Button>
+              <span className="muted chart-note">Drag across a chart to zoom in; double-click to show all.</span>
+            </div>
+            <div ref={chartsRef} className="review-charts">
+              {view &&
+                channels.map((name) => {
+                  const du = displayUnit(summary.data?.channels[name]?.unit ?? '');
+                  return (
+                    <ReviewChart
+                      key={name}
+                      channel={name}
+                      label={channelLabel(name)}
+                      unit={du.unit}
+                      color={UNIT_COLOR[du.unit] ?? OTHER_COLOR}
+                      data={columns[name] ?? [[], [], [], []]}
+                      view={view}
+                      events={eventList}
+                      onZoom={zoomTo}
+                      onReset={reset}
+                    />
+                  );
+                })}
+            </div>
+          </Card>
+          <div>
+            <SummaryCard summary={summary.data} channels={channels} />
+            {events.error ? (
+              <Alert tone="danger" title="Could not load the events">
+                {events.error}
+              </Alert>
+            ) : (
+              <EventsCard
+                events={eventList}
+                onPick={(e) => duration !== null && zoomTo(around(e.t_s, Math.min(4, duration), duration))}
+              />
+            )}
+          </div>
+        </div>
+      )}
+      {!summary.data && !summary.error && <p className="muted">Loading the recording…</p>}
+    </>
+  );
+}
