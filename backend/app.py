@@ -8,6 +8,7 @@ device registry and the session manager, and closes them in reverse order.
 from __future__ import annotations
 
 import logging
+import time
 from contextlib import asynccontextmanager
 from pathlib import Path
 
@@ -34,6 +35,7 @@ from hardware.zenoh_config import make_config
 __all__ = ["create_app"]
 
 log = logging.getLogger(__name__)
+access = logging.getLogger("backend.access")
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -83,6 +85,17 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app = FastAPI(title="Rehab console", version="0.1.0", lifespan=lifespan)
     for router in (auth_router, user_router, patient_router, audit_router, device_router, session_router):
         app.include_router(router)
+
+    @app.middleware("http")
+    async def access_log(request: Request, call_next):
+        # Our own access log instead of uvicorn's: the route's template, never the
+        # query string or the ids in the path, which could name or identify a patient.
+        started = time.perf_counter()
+        response = await call_next(request)
+        route = request.scope.get("route")
+        template = getattr(route, "path", "") or "(no route)"
+        access.info("%s %s %d %.1f ms", request.method, template, response.status_code, (time.perf_counter() - started) * 1e3)
+        return response
 
     @app.exception_handler(RequestValidationError)
     async def validation_error(_request: Request, exc: RequestValidationError) -> JSONResponse:

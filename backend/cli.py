@@ -8,6 +8,7 @@
 from __future__ import annotations
 
 import argparse
+import logging
 import subprocess
 import sys
 import time
@@ -27,7 +28,9 @@ def _serve(args: argparse.Namespace) -> int:
     from backend.app import create_app
 
     print(f"Rehab console: http://{args.host}:{args.port}", flush=True)
-    uvicorn.run(create_app(), host=args.host, port=args.port, log_level="info", ws="websockets-sansio")
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    # access_log off: uvicorn's would print query strings; backend.access logs route templates.
+    uvicorn.run(create_app(), host=args.host, port=args.port, log_level="info", ws="websockets-sansio", access_log=False)
     return 0
 
 

@@ -17,6 +17,7 @@ import os
 import platform
 import subprocess
 import sys
+import tempfile
 import time
 from datetime import datetime, timezone
 from pathlib import Path
@@ -36,9 +37,24 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-async def _viewer(url: str, duration_s: float, counts: list[int], index: int) -> None:
+BENCH_PASSWORD = "bench-password-0"
+
+
+def _create_therapist(database_url: str) -> None:
+    from backend.database.core import Database
+    from backend.user.schemas import UserCreate
+    from backend.user.service import create_user
+
+    db = Database(database_url)
+    with db.session() as session:
+        create_user(session, spec=UserCreate(username="bench", password=BENCH_PASSWORD, role="therapist"))
+        session.commit()
+    db.dispose()
+
+
+async def _viewer(url: str, cookie: str, duration_s: float, counts: list[int], index: int) -> None:
     deadline = time.monotonic() + duration_s
-    async with websockets.connect(url, max_size=None) as ws:
+    async with websockets.connect(url, max_size=None, additional_headers={"Cookie": cookie}) as ws:
         while time.monotonic() < deadline:
             try:
                 message = json.loads(await asyncio.wait_for(ws.recv(), timeout=max(0.01, deadline - time.monotonic())))
@@ -48,9 +64,9 @@ async def _viewer(url: str, duration_s: float, counts: list[int], index: int) ->
                 counts[index] += len(message["samples"]["t_s"])
 
 
-async def _viewers(url: str, n: int, duration_s: float) -> list[int]:
+async def _viewers(url: str, cookie: str, n: int, duration_s: float) -> list[int]:
     counts = [0] * n
-    await asyncio.gather(asyncio.sleep(duration_s), *(_viewer(url, duration_s, counts, i) for i in range(n)))
+    await asyncio.gather(asyncio.sleep(duration_s), *(_viewer(url, cookie, duration_s, counts, i) for i in range(n)))
     return counts
 
 
@@ -64,7 +80,8 @@ def main(argv: list[str] | None = None) -> int:
     site = f"bench{os.getpid()}"
     http_port, zenoh_port = _free_port(), _free_port()
     endpoint = f"tcp/127.0.0.1:{zenoh_port}"
-    env = dict(os.environ, REHAB_SITE=site, REHAB_ZENOH_LISTEN=endpoint)
+    data_dir = Path(tempfile.mkdtemp(prefix="rehab-bench-"))
+    env = dict(os.environ, REHAB_SITE=site, REHAB_ZENOH_LISTEN=endpoint, REHAB_DATA_DIR=str(data_dir))
     quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL, "cwd": ROOT, "env": env}
     backend = subprocess.Popen([sys.executable, "-m", "backend.cli", "serve", "--port", str(http_port)], **quiet)
     device = subprocess.Popen(
@@ -77,6 +94,19 @@ def main(argv: list[str] | None = None) -> int:
         deadline = time.monotonic() + 30
         while time.monotonic() < deadline:
             try:
+                if client.get("/api/health").status_code == 200:
+                    break
+            except httpx.TransportError:
+                time.sleep(0.2)
+        _create_therapist(f"sqlite:///{data_dir / 'rehab.db'}")
+        client.post("/api/auth/login", json={"username": "bench", "password": BENCH_PASSWORD}).raise_for_status()
+        patient = client.post(
+            "/api/patients",
+            json={"name": "Bench", "birth_date": "1970-01-01", "sex": "other", "height_m": 1.7, "mass_kg": 70},
+        )
+        patient.raise_for_status()
+        while time.monotonic() < deadline:
+            try:
                 devices = client.get("/api/devices").json()
                 if any(d["id"] == "rig-1" and d["online"] and d["kind"] for d in devices):
                     break
@@ -86,6 +116,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             raise SystemExit("device did not come online in 30 s")
         body = {
+            "patient_id": patient.json()["id"],
             "device_id": "rig-1",
             "mode": "active-assisted",
             "gains": {"K_ad_N_per_m": 15000.0, "C_ad_N_s_per_m": 15.0, "M_ad_kg": 0.0},
@@ -96,7 +127,8 @@ def main(argv: list[str] | None = None) -> int:
         session_id = r.json()["id"]
         ws_url = f"ws://127.0.0.1:{http_port}/api/sessions/{session_id}/stream"
         t0 = time.monotonic()
-        counts = asyncio.run(_viewers(ws_url, args.viewers, args.duration_s))
+        cookie = "; ".join(f"{k}={v}" for k, v in client.cookies.items())
+        counts = asyncio.run(_viewers(ws_url, cookie, args.viewers, args.duration_s))
         elapsed = time.monotonic() - t0
         read = client.get(f"/api/sessions/{session_id}").json()
         client.post(f"/api/sessions/{session_id}/stop")

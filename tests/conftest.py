@@ -57,12 +57,14 @@ class Backend:
         if database_url:
             env["REHAB_DATABASE_URL"] = database_url
         self.database_url = database_url or f"sqlite:///{self.data_dir / 'rehab.db'}"
+        self.log_path = self.data_dir / "backend.log"
+        self._log = open(self.log_path, "wb")
         self.process = subprocess.Popen(
             [sys.executable, "-m", "backend.cli", "serve", "--port", str(self.http_port)],
             cwd=ROOT,
             env=env,
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
+            stdout=self._log,
+            stderr=subprocess.STDOUT,
         )
         anonymous = httpx.Client(base_url=self.url, timeout=10.0)
         deadline = time.monotonic() + 30
@@ -127,9 +129,15 @@ class Backend:
         self.process.kill()
         self.process.wait(timeout=10)
 
+    def log_text(self) -> str:
+        """Everything the backend process printed so far."""
+        self._log.flush()
+        return self.log_path.read_text(errors="replace")
+
     def close(self) -> None:
         for client in self._clients:
             client.close()
+        self._log.close()
         if self.process.poll() is None:
             self.process.terminate()
             try:
