@@ -1,5 +1,5 @@
-import type { ReactNode } from 'react';
-import { Navigate, NavLink, Outlet, Route, Routes, useMatch } from 'react-router-dom';
+import { useEffect, type ReactNode } from 'react';
+import { Navigate, NavLink, Outlet, Route, Routes, useLocation, useMatch } from 'react-router-dom';
 import { AuthProvider, useAuth, useUser } from './auth/AuthContext';
 import { RequireAuth } from './auth/RequireAuth';
 import { isAdmin, ROLE_LABEL } from './auth/roles';
@@ -77,10 +77,20 @@ function TopBar() {
   );
 }
 
+/** A new page starts at its top (the router keeps the old scroll position otherwise). */
+function ScrollToTop() {
+  const { pathname } = useLocation();
+  useEffect(() => {
+    window.scrollTo(0, 0);
+  }, [pathname]);
+  return null;
+}
+
 /** Everything behind sign-in: safety bar, top bar, the page. */
 function Shell() {
   return (
     <ActiveSessionsProvider>
+      <ScrollToTop />
       <SafetyBar />
       <TopBar />
       <main className="page">

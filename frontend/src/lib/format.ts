@@ -1,8 +1,20 @@
+/**
+ * An instant from the server. Timestamps without a zone (some rows come back
+ * from SQLite that way) are UTC, not this computer's local time.
+ */
+export function parseInstant(iso: string): Date {
+  const t = iso.trim();
+  const zoned = /(Z|[+-]\d{2}:?\d{2})$/i.test(t) || !/T\d{2}:\d{2}/.test(t);
+  return new Date(zoned ? t : `${t}Z`);
+}
+
 /** Local date and time of an ISO instant; the text itself when unreadable; '—' when empty. */
-export function formatDateTime(iso: string | null | undefined): string {
+export function formatDateTime(iso: string | null | undefined, seconds = false): string {
   if (!iso) return '—';
-  const d = new Date(iso);
-  return Number.isNaN(d.getTime()) ? iso : d.toLocaleString([], { dateStyle: 'medium', timeStyle: 'short' });
+  const d = parseInstant(iso);
+  return Number.isNaN(d.getTime())
+    ? iso
+    : d.toLocaleString([], { dateStyle: 'medium', timeStyle: seconds ? 'medium' : 'short' });
 }
 
 /** Fixed decimals, '—' for null / NaN. */

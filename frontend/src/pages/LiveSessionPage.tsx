@@ -6,7 +6,9 @@ import { REJECT_REASONS, type SessionRead } from '../api/types';
 import { Button } from '../components/Button';
 import { Alert, Card } from '../components/Card';
 import { LiveChart } from '../components/LiveChart';
+import { PatientLink } from '../components/records/PatientLink';
 import { SessionStateBadge, StatusBadge, type Tone } from '../components/StatusBadge';
+import { parseInstant } from '../lib/format';
 import { RollingSampleBuffer } from '../lib/sampleBuffer';
 import { useUser } from '../auth/AuthContext';
 import { canStopSessions } from '../auth/roles';
@@ -17,7 +19,7 @@ const WINDOW_S = 10;
 
 function formatTime(iso: string | null): string {
   if (!iso) return '—';
-  const d = new Date(iso);
+  const d = parseInstant(iso);
   return Number.isNaN(d.getTime()) ? iso : d.toLocaleTimeString();
 }
 
@@ -40,9 +42,7 @@ function SessionHeader({ session }: { session: SessionRead }) {
         <div>
           <dt>Patient</dt>
           <dd>
-            <Link to={`/patients/${session.patient_id}`} data-testid="session-patient-link">
-              Patient #{session.patient_id}
-            </Link>
+            <PatientLink id={session.patient_id} testId="session-patient-link" />
           </dd>
         </div>
       )}

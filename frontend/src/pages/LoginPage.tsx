@@ -62,8 +62,10 @@ export function LoginPage() {
         <h1>Sign in</h1>
         {reason === 'expired' && !problem && (
           <Alert tone="warning" title="Your sign-in has expired" testId="login-notice">
-            Sign in again to return to the page you were on. A therapy session that was running keeps running on its
-            device; use the device’s hardware emergency stop if it must stop now.
+            Sign in again to return to the page you were on.
+            <span className="alert-note">
+              A therapy session that was running keeps running: stop it at the device if it must stop now.
+            </span>
           </Alert>
         )}
         {reason === 'signed-out' && !problem && (

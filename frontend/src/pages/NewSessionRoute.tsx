@@ -38,8 +38,9 @@ export function NewSessionRoute() {
   };
 
   const p = patient.data;
+  // The page's own header is moved above the patient card by CSS (order), without touching the page.
   return (
-    <>
+    <div className="new-session-layout">
       {!canStartSessions(user) && (
         <Alert tone="warning" title="Your role cannot start sessions">
           Viewers can watch running sessions from the safety bar or the Devices page.
@@ -100,6 +101,6 @@ export function NewSessionRoute() {
         </Card>
       </div>
       <NewSessionPage />
-    </>
+    </div>
   );
 }

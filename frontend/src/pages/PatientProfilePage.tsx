@@ -95,7 +95,7 @@ export function PatientProfilePage() {
         </Alert>
       )}
 
-      <div className="grid-2">
+      <div className="grid-2 grid-profile">
         <div>
           <Card title={<>Demographics{dirty && <span className="muted"> · unsaved changes</span>}</>}>
             {editable ? (

@@ -97,7 +97,9 @@ export function PatientsPage() {
                         {p.name}
                       </Link>
                     </td>
-                    <td className="num">{p.birth_date}</td>
+                    <td>
+                      <span className="num">{p.birth_date}</span>
+                    </td>
                     <td className="num">{formatAge(p.birth_date)}</td>
                     <td>{p.sex}</td>
                     <td className="muted">{formatDateTime(p.updated_at)}</td>

@@ -5,6 +5,7 @@ import { recordings } from '../api/records';
 import type { RecordingEvent, RecordingSeries, RecordingSummary } from '../api/recordTypes';
 import { Button } from '../components/Button';
 import { Alert, Card } from '../components/Card';
+import { PatientLink } from '../components/records/PatientLink';
 import { EVENT_STYLE, ReviewChart, type ChartColumns } from '../components/ReviewChart';
 import { SessionStateBadge } from '../components/StatusBadge';
 import { fixed, formatDateTime } from '../lib/format';
@@ -255,9 +256,7 @@ export function SessionReviewPage() {
               <div>
                 <dt>Patient</dt>
                 <dd>
-                  <Link to={`/patients/${s.patient_id}`} data-testid="review-patient">
-                    Patient #{s.patient_id}
-                  </Link>
+                  <PatientLink id={s.patient_id} testId="review-patient" />
                 </dd>
               </div>
             )}

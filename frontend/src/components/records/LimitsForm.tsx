@@ -15,6 +15,8 @@ import { Button } from '../Button';
 import { Alert } from '../Card';
 import { TextField } from '../Field';
 
+const JOINT_LABEL = { hip: 'Hip', knee: 'Knee', ankle: 'Ankle' } as const;
+
 /** Clinical limits of one patient: ROM per joint, force / torque caps, pain threshold, stroke range. */
 export function LimitsForm({
   limits,
@@ -80,9 +82,8 @@ export function LimitsForm({
         <legend>Range of motion [°]</legend>
         {JOINTS.map((j) => (
           <div className="form-row range-row" key={j}>
-            <div className="range-name">{j}</div>
-            {input(`${j}_min`, `${j} min`, '°')}
-            {input(`${j}_max`, `${j} max`, '°')}
+            {input(`${j}_min`, `${JOINT_LABEL[j]} min`, '°')}
+            {input(`${j}_max`, `${JOINT_LABEL[j]} max`, '°')}
           </div>
         ))}
       </fieldset>

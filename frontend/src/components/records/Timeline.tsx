@@ -22,10 +22,9 @@ export function Timeline({ entries }: { entries: TimelineEntry[] }) {
     <ol className="timeline" data-testid="timeline">
       {entries.map((e, i) => (
         <li key={`${e.at}-${i}`} className={`timeline-item timeline-${e.kind}`} data-kind={e.kind} data-testid="timeline-item">
-          <time dateTime={e.at} className="timeline-at">
-            {formatDateTime(e.at)}
-          </time>
-          <span className="timeline-kind">{KIND_LABEL[e.kind] ?? e.kind}</span>
+          <span className="timeline-at">
+            <time dateTime={e.at}>{formatDateTime(e.at)}</time> · {KIND_LABEL[e.kind] ?? e.kind}
+          </span>
           <span className="timeline-title">
             {e.kind === 'session' && e.session_id ? (
               <Link

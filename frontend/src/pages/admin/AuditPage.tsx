@@ -76,7 +76,7 @@ export function AuditPage() {
     <>
       <Card title="Filters">
         <form onSubmit={onSubmit} noValidate data-testid="audit-filters">
-          <div className="form-row">
+          <div className="form-row audit-filter-row">
             <TextField label="Actor (username)" name="actor" data-testid="audit-filter-actor" value={draft.actor} onChange={set('actor')} error={errors.actor} autoComplete="off" />
             <TextField
               label="Action"
@@ -144,7 +144,9 @@ export function AuditPage() {
             <tbody>
               {entries.map((e) => (
                 <tr key={e.id} data-testid={`audit-row-${e.id}`}>
-                  <td className="num">{formatDateTime(e.at)}</td>
+                  <td>
+                    <span className="num nowrap">{formatDateTime(e.at, true)}</span>
+                  </td>
                   <td>
                     <span className="mono">{e.actor_username || '—'}</span>
                     {e.actor_role && <span className="muted"> {e.actor_role}</span>}
