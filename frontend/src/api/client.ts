@@ -92,18 +92,29 @@ export interface RequestOptions {
   timeoutMs?: number;
   /** false: a 401 is only thrown, not reported to the unauthorized handler. Default true. */
   authRedirect?: boolean;
+  /**
+   * A timer's poll, not something the user did: sent with `X-Rehab-Background: 1`
+   * so the server can leave the inactivity clock alone (otherwise an open tab
+   * would keep a session alive for ever).
+   */
+  background?: boolean;
 }
 
+export const BACKGROUND_HEADER = 'X-Rehab-Background';
+
 export async function request<T>(path: string, opts: RequestOptions = {}): Promise<T> {
-  const { method = 'GET', body, timeoutMs = 8000, authRedirect = true } = opts;
+  const { method = 'GET', body, timeoutMs = 8000, authRedirect = true, background = false } = opts;
   const timeout = AbortSignal.timeout(timeoutMs);
   const signal = opts.signal ? AbortSignal.any([opts.signal, timeout]) : timeout;
   let res: Response;
   try {
+    const headers: Record<string, string> = { Accept: 'application/json' };
+    if (body !== undefined) headers['Content-Type'] = 'application/json';
+    if (background) headers[BACKGROUND_HEADER] = '1';
     res = await fetch(path, {
       method,
       signal,
-      headers: body === undefined ? { Accept: 'application/json' } : { Accept: 'application/json', 'Content-Type': 'application/json' },
+      headers,
       body: body === undefined ? undefined : JSON.stringify(body),
     });
   } catch (err) {
@@ -150,8 +161,9 @@ export function withPatientFromUrl(body: SessionCreate, search: string): Session
 
 export const api = {
   health: (signal?: AbortSignal) => request<{ status: string }>('/api/health', { signal }),
-  listDevices: (signal?: AbortSignal) => request<Device[]>('/api/devices', { signal }),
-  listSessions: (signal?: AbortSignal) => request<SessionRead[]>('/api/sessions', { signal }),
+  listDevices: (signal?: AbortSignal, background = false) => request<Device[]>('/api/devices', { signal, background }),
+  listSessions: (signal?: AbortSignal, background = false) =>
+    request<SessionRead[]>('/api/sessions', { signal, background }),
   getSession: (id: string, signal?: AbortSignal) =>
     request<SessionRead>(`/api/sessions/${encodeURIComponent(id)}`, { signal }),
   createSession: (body: SessionCreate) =>

@@ -71,6 +71,19 @@ describe('401 handling', () => {
   });
 });
 
+describe('background polls', () => {
+  afterEach(() => vi.unstubAllGlobals());
+  it('are marked so they need not count as activity', async () => {
+    const fn = vi.fn(async () => new Response('[]', { status: 200 }));
+    vi.stubGlobal('fetch', fn);
+    await request('/api/sessions', { background: true });
+    await request('/api/sessions');
+    const headers = (i: number) => ((fn.mock.calls[i] as unknown as [string, RequestInit])[1].headers ?? {}) as Record<string, string>;
+    expect(headers(0)['X-Rehab-Background']).toBe('1');
+    expect(headers(1)['X-Rehab-Background']).toBeUndefined();
+  });
+});
+
 describe('withPatientFromUrl', () => {
   const body: SessionCreate = {
     device_id: 'rig-1',

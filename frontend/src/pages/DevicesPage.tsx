@@ -36,7 +36,7 @@ function ActionCell({ device }: { device: Device }) {
 }
 
 export function DevicesPage() {
-  const { data: devices, error, updatedAt } = usePolling((signal) => api.listDevices(signal), POLL_MS);
+  const { data: devices, error, updatedAt } = usePolling((signal) => api.listDevices(signal, true), POLL_MS);
 
   return (
     <>

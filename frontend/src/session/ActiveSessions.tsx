@@ -20,7 +20,7 @@ const Ctx = createContext<ActiveSessionsValue | null>(null);
 const POLL_MS = 2000;
 
 export function ActiveSessionsProvider({ children }: { children: ReactNode }) {
-  const poll = usePolling((signal) => api.listSessions(signal), POLL_MS);
+  const poll = usePolling((signal) => api.listSessions(signal, true), POLL_MS);
   // Copies reported by pages (stream messages, create/stop answers), newer than a poll may be.
   const [reported, setReported] = useState<Record<string, SessionRead>>({});
 
