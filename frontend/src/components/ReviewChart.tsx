@@ -36,6 +36,7 @@ function eventsPlugin(eventsRef: { current: RecordingEvent[] }): uPlot.Plugin {
         ctx.clip();
         ctx.font = `${Math.round(12 * dpr)}px system-ui, sans-serif`;
         ctx.textBaseline = 'top';
+        ctx.textAlign = 'left';
         for (const ev of eventsRef.current) {
           if (ev.t_s < xMin || ev.t_s > xMax) continue;
           const style = EVENT_STYLE[ev.kind] ?? EVENT_FALLBACK;
@@ -99,6 +100,8 @@ export function ReviewChart({
       width: el.clientWidth || 800,
       height: HEIGHT,
       cursor: {
+        // A horizontal crosshair synced across charts of different units would mean nothing.
+        y: false,
         drag: { x: true, y: false, setScale: false },
         sync: { key: REVIEW_SYNC_KEY, setSeries: false },
         bind: {

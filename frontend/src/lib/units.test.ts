@@ -18,6 +18,8 @@ describe('displayUnit', () => {
     expect(toDisplay(Number.NaN, displayUnit('m'))).toBeNull();
     expect(formatDisplay(undefined, displayUnit('m'))).toBe('—');
     expect(formatDisplay(0.001234, displayUnit('m'))).toBe('1.23');
+    expect(formatDisplay(-0.00001, displayUnit('N'))).toBe('0.0');
+    expect(formatDisplay(-0.5, displayUnit('N'))).toBe('-0.5');
   });
 });
 

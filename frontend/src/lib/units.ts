@@ -36,7 +36,10 @@ export function toDisplay(value: number | null | undefined, du: DisplayUnit): nu
 
 export function formatDisplay(value: number | null | undefined, du: DisplayUnit): string {
   const v = toDisplay(value, du);
-  return v === null ? '—' : v.toFixed(du.digits);
+  if (v === null) return '—';
+  const text = v.toFixed(du.digits);
+  // -0.0001 shown to one decimal is "-0.0": drop the sign of a zero.
+  return /^-0(\.0*)?$/.test(text) ? text.slice(1) : text;
 }
 
 const KNOWN_NAMES: Record<string, string> = {

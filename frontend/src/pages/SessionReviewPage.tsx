@@ -36,7 +36,7 @@ const OTHER_COLOR = '#3b4657';
 /** Refetch this long after the last zoom / pan, so a burst of clicks costs one request. */
 const REFETCH_DELAY_MS = 150;
 
-function SummaryCard({ summary, channels }: { summary: RecordingSummary; channels: string[] }) {
+function SummaryCard({ summary }: { summary: RecordingSummary }) {
   const events = Object.entries(summary.events ?? {});
   return (
     <Card title="Summary">
@@ -56,12 +56,19 @@ function SummaryCard({ summary, channels }: { summary: RecordingSummary; channel
           {events.length === 0 ? 'none' : events.map(([k, n]) => `${k} ${n}`).join(' · ')}
         </dd>
       </dl>
-      <h3 style={{ marginTop: 'var(--space-5)' }}>Channels</h3>
+    </Card>
+  );
+}
+
+function ChannelStatsCard({ summary, channels }: { summary: RecordingSummary; channels: string[] }) {
+  return (
+    <Card title="Channel statistics">
       <div className="table-wrap">
         <table className="table table-compact" data-testid="review-channel-stats">
           <thead>
             <tr>
               <th scope="col">Channel</th>
+              <th scope="col">Unit</th>
               <th scope="col" className="num">
                 min
               </th>
@@ -84,8 +91,9 @@ function SummaryCard({ summary, channels }: { summary: RecordingSummary; channel
               return (
                 <tr key={name}>
                   <th scope="row">
-                    {channelLabel(name)} <span className="muted">[{du.unit}]</span>
+                    {channelLabel(name)} <span className="mono muted">{name}</span>
                   </th>
+                  <td>{du.unit}</td>
                   <td className="num">{formatDisplay(c.min, du)}</td>
                   <td className="num">{formatDisplay(c.max, du)}</td>
                   <td className="num">{formatDisplay(c.mean, du)}</td>
@@ -319,7 +327,20 @@ export function SessionReviewPage() {
       )}
 
       {summary.data && !noRecording && (
-        <div className="grid-2">
+        <>
+          <div className="grid-2 grid-2-even">
+            <SummaryCard summary={summary.data} />
+            {events.error ? (
+              <Alert tone="danger" title="Could not load the events">
+                {events.error}
+              </Alert>
+            ) : (
+              <EventsCard
+                events={eventList}
+                onPick={(e) => duration !== null && zoomTo(around(e.t_s, Math.min(4, duration), duration))}
+              />
+            )}
+          </div>
           <Card
             title={
               <>
@@ -373,20 +394,8 @@ export function SessionReviewPage() {
                 })}
             </div>
           </Card>
-          <div>
-            <SummaryCard summary={summary.data} channels={channels} />
-            {events.error ? (
-              <Alert tone="danger" title="Could not load the events">
-                {events.error}
-              </Alert>
-            ) : (
-              <EventsCard
-                events={eventList}
-                onPick={(e) => duration !== null && zoomTo(around(e.t_s, Math.min(4, duration), duration))}
-              />
-            )}
-          </div>
-        </div>
+          <ChannelStatsCard summary={summary.data} channels={channels} />
+        </>
       )}
       {!summary.data && !summary.error && <p className="muted">Loading the recording…</p>}
     </>
