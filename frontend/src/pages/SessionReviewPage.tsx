@@ -9,6 +9,7 @@ import { PatientLink } from '../components/records/PatientLink';
 import { EVENT_STYLE, ReviewChart, type ChartColumns } from '../components/ReviewChart';
 import { SessionStateBadge } from '../components/StatusBadge';
 import { fixed, formatDateTime } from '../lib/format';
+import { normalizeEvents, normalizeSummary } from '../lib/recording';
 import { MAX_SERIES_POINTS } from '../lib/query';
 import {
   around,
@@ -153,8 +154,8 @@ function EventsCard({ events, onPick }: { events: RecordingEvent[]; onPick: (e: 
 export function SessionReviewPage() {
   const { id = '' } = useParams();
   const session = useLoad((signal) => api.getSession(id, signal), [id]);
-  const summary = useLoad((signal) => recordings.summary(id, signal), [id]);
-  const events = useLoad((signal) => recordings.events(id, signal), [id]);
+  const summary = useLoad(async (signal) => normalizeSummary(await recordings.summary(id, signal)), [id]);
+  const events = useLoad(async (signal) => normalizeEvents(await recordings.events(id, signal)), [id]);
 
   const duration = summary.data?.duration_s ?? session.data?.recording?.duration_s ?? null;
   const channels = useMemo(() => {
@@ -318,6 +319,11 @@ export function SessionReviewPage() {
       {summary.error && !noRecording && !notFound && (
         <Alert tone="danger" title="Could not load the recording summary">
           {summary.error}
+        </Alert>
+      )}
+      {summary.data?.truncated && (
+        <Alert tone="warning" title="The recording is incomplete" testId="review-truncated">
+          {summary.data.truncation_reason ?? 'The recorder did not close the file.'} What was saved up to then is shown.
         </Alert>
       )}
       {seriesError && (
