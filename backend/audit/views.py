@@ -11,6 +11,7 @@ from sqlalchemy.orm import Session
 
 from backend.audit.models import AuditEntry
 from backend.audit.service import record
+from backend.ids import QueryId
 from backend.auth.dependencies import client_ip, get_db, require_role
 from backend.user.models import User
 
@@ -42,7 +43,7 @@ def search_route(
     request: Request,
     actor: str | None = Query(default=None, max_length=64),
     action: str | None = Query(default=None, max_length=64),
-    patient_id: int | None = None,
+    patient_id: QueryId = None,
     since: datetime | None = None,
     until: datetime | None = None,
     limit: int = Query(default=100, ge=1, le=1000),

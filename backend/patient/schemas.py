@@ -7,6 +7,8 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
+from backend.ids import BodyId
+
 __all__ = [
     "DEVICE_ENVELOPE",
     "Limits",
@@ -165,8 +167,8 @@ class PatientRead(PatientSummary):
 class Assignments(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
-    therapist_ids: list[int] = Field(default_factory=list, max_length=100)
-    viewer_ids: list[int] = Field(default_factory=list, max_length=100)
+    therapist_ids: list[BodyId] = Field(default_factory=list, max_length=100)
+    viewer_ids: list[BodyId] = Field(default_factory=list, max_length=100)
 
 
 class TimelineItem(BaseModel):

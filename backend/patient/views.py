@@ -6,6 +6,7 @@ from fastapi import APIRouter, Depends, HTTPException, Query, Request
 from sqlalchemy.orm import Session
 
 from backend.audit.service import record
+from backend.ids import PathId
 from backend.auth.dependencies import client_ip, get_db, require_role
 from backend.patient.models import Patient
 from backend.patient.schemas import (
@@ -60,14 +61,14 @@ def create_route(spec: PatientCreate, request: Request, db: Session = Depends(ge
 
 
 @router.get("/{patient_id}", response_model=PatientRead, responses={404: {}})
-def read_route(patient_id: int, request: Request, db: Session = Depends(get_db), user: User = Depends(anyone)):
+def read_route(patient_id: PathId, request: Request, db: Session = Depends(get_db), user: User = Depends(anyone)):
     patient = _patient(db, user, patient_id)
     record(db, action="patient.read", actor=user, target_type="patient", target_id=patient.id, patient_id=patient.id, ip=client_ip(request))
     return read_model(db, patient)
 
 
 @router.patch("/{patient_id}", response_model=PatientRead, responses={404: {}})
-def update_route(patient_id: int, spec: PatientUpdate, request: Request, db: Session = Depends(get_db), user: User = Depends(carers)):
+def update_route(patient_id: PathId, spec: PatientUpdate, request: Request, db: Session = Depends(get_db), user: User = Depends(carers)):
     patient = _patient(db, user, patient_id, treat=True)
     try:
         update_patient(db, patient=patient, spec=spec)
@@ -79,7 +80,7 @@ def update_route(patient_id: int, spec: PatientUpdate, request: Request, db: Ses
 
 
 @router.put("/{patient_id}/anthropometrics", response_model=PatientRead, responses={404: {}})
-def anthropometrics_route(patient_id: int, spec: AnthropometricsUpdate, request: Request, db: Session = Depends(get_db), user: User = Depends(carers)):
+def anthropometrics_route(patient_id: PathId, spec: AnthropometricsUpdate, request: Request, db: Session = Depends(get_db), user: User = Depends(carers)):
     patient = _patient(db, user, patient_id, treat=True)
     patient.anthropometrics = {"source": "edited", "segments": {k: v.model_dump() for k, v in spec.segments.items()}}
     record(db, action="patient.anthropometrics.update", actor=user, target_type="patient", target_id=patient.id, patient_id=patient.id, ip=client_ip(request))
@@ -87,7 +88,7 @@ def anthropometrics_route(patient_id: int, spec: AnthropometricsUpdate, request:
 
 
 @router.put("/{patient_id}/limits", response_model=PatientRead, responses={404: {}})
-def limits_route(patient_id: int, spec: Limits, request: Request, db: Session = Depends(get_db), user: User = Depends(carers)):
+def limits_route(patient_id: PathId, spec: Limits, request: Request, db: Session = Depends(get_db), user: User = Depends(carers)):
     patient = _patient(db, user, patient_id, treat=True)
     patient.limits = spec.model_dump(mode="json")
     record(db, action="patient.limits.update", actor=user, target_type="patient", target_id=patient.id, patient_id=patient.id, ip=client_ip(request))
@@ -95,7 +96,7 @@ def limits_route(patient_id: int, spec: Limits, request: Request, db: Session = 
 
 
 @router.put("/{patient_id}/assignments", response_model=PatientRead, responses={404: {}})
-def assignments_route(patient_id: int, spec: Assignments, request: Request, db: Session = Depends(get_db), user: User = Depends(admin_only)):
+def assignments_route(patient_id: PathId, spec: Assignments, request: Request, db: Session = Depends(get_db), user: User = Depends(admin_only)):
     patient = _patient(db, user, patient_id)
     try:
         set_assignments(db, patient=patient, spec=spec)
@@ -107,7 +108,7 @@ def assignments_route(patient_id: int, spec: Assignments, request: Request, db: 
 
 
 @router.get("/{patient_id}/timeline", response_model=list[TimelineItem], responses={404: {}})
-def timeline_route(patient_id: int, request: Request, db: Session = Depends(get_db), user: User = Depends(anyone)):
+def timeline_route(patient_id: PathId, request: Request, db: Session = Depends(get_db), user: User = Depends(anyone)):
     patient = _patient(db, user, patient_id)
     items = timeline(db, patient=patient)
     record(db, action="patient.timeline.read", actor=user, target_type="patient", target_id=patient.id, patient_id=patient.id, ip=client_ip(request))

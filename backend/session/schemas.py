@@ -8,6 +8,8 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from backend.ids import BodyId
+
 __all__ = ["RecordingInfo", "PneumaticGains", "TrajectorySpec", "SessionCreate", "SessionRead", "SessionStats", "DeviceFlags"]
 
 Mode = Literal["passive", "active-assisted", "active-resistive"]
@@ -40,7 +42,7 @@ class TrajectorySpec(BaseModel):
 class SessionCreate(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
-    patient_id: int = Field(ge=1)
+    patient_id: BodyId
     device_id: str = Field(min_length=1, max_length=64)
     mode: Mode
     gains: PneumaticGains

@@ -6,6 +6,7 @@ from fastapi import APIRouter, Depends, HTTPException, Request
 from sqlalchemy.orm import Session
 
 from backend.audit.service import record
+from backend.ids import PathId
 from backend.auth.dependencies import client_ip, get_db, require_role
 from backend.user.models import User
 from backend.user.schemas import UserCreate, UserRead, UserUpdate
@@ -31,7 +32,7 @@ def create_route(spec: UserCreate, request: Request, db: Session = Depends(get_d
 
 
 @router.patch("/{user_id}", response_model=UserRead, responses={404: {}})
-def update_route(user_id: int, spec: UserUpdate, request: Request, db: Session = Depends(get_db), admin: User = Depends(admin_only)) -> User:
+def update_route(user_id: PathId, spec: UserUpdate, request: Request, db: Session = Depends(get_db), admin: User = Depends(admin_only)) -> User:
     user = db.get(User, user_id)
     if user is None:
         raise HTTPException(404, "unknown user")
