@@ -124,7 +124,7 @@ export function PatientProfilePage() {
           </Card>
           <Card title="Segment anthropometrics">
             <AnthropometricsForm
-              key={`${patient.id}-${patient.anthropometrics.source}`}
+              key={patient.id}
               anthropometrics={patient.anthropometrics}
               editable={editable}
               onSave={async (segments) => afterSave(await patients.putAnthropometrics(patient.id, segments))}

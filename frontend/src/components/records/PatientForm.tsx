@@ -82,7 +82,7 @@ export function PatientForm({
           {serverError}
         </Alert>
       )}
-      <div className="form-row">
+      <div className="form-row form-row-tight">
         <TextField
           label="Name"
           name="name"
