@@ -283,6 +283,7 @@ def test_recording_of_a_killed_writer_is_readable_and_misses_at_most_a_second(tm
         if child.poll() is None:
             child.kill()
             child.wait()
+        child.stdout.close()
     # Judged against what the child verifiably submitted before it died, not
     # against the wall clock, so a child starved by a loaded machine does not fail it.
     submitted_seq, submitted_t_ns = progress[-1]
