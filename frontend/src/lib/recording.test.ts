@@ -28,6 +28,12 @@ describe('normalizeEvents', () => {
       { t_s: 2.5, kind: 'gain_change', detail: 'K_ad_N_per_m: 8000' },
     ]);
   });
+  it('formats an object detail, as the server sends it', () => {
+    expect(normalizeEvents([{ t_s: 1, kind: 'stop', detail: { reason: 'stopped by user', by: 'theo' } }])).toEqual([
+      { t_s: 1, kind: 'stop', detail: 'reason: stopped by user, by: theo' },
+    ]);
+    expect(normalizeEvents([{ t_s: 1, kind: 'gain_change', detail: { K_ad_N_per_m: 8000 } }])[0]?.detail).toBe('K_ad_N_per_m: 8000');
+  });
   it('drops what cannot be placed', () => {
     expect(normalizeEvents([{ kind: 'x', t_ns: 5 }, null, 'junk'])).toEqual([]);
     expect(normalizeEvents({})).toEqual([]);

@@ -40,11 +40,15 @@ export function normalizeEvents(raw: unknown, startNs: number | null = null): Re
     let t = num(e.t_s);
     if (t === null && num(e.t_ns) !== null && startNs !== null) t = (num(e.t_ns)! - startNs) / 1e9;
     if (t === null) continue;
-    let detail = typeof e.detail === 'string' ? e.detail : '';
-    if (!detail) {
-      const rest = Object.entries(e).filter(([k]) => !['t_s', 't_ns', 'kind', 'detail'].includes(k));
-      detail = rest.map(([k, v]) => `${k}: ${typeof v === 'string' ? v : JSON.stringify(v)}`).join(', ');
-    }
+    // The detail is text in the contract; the server sends the event's other fields as an object.
+    const fields =
+      e.detail && typeof e.detail === 'object' && !Array.isArray(e.detail)
+        ? Object.entries(e.detail as Record<string, unknown>)
+        : Object.entries(e).filter(([k]) => !['t_s', 't_ns', 'kind', 'detail'].includes(k));
+    const detail =
+      typeof e.detail === 'string'
+        ? e.detail
+        : fields.map(([k, v]) => `${k}: ${typeof v === 'string' ? v : JSON.stringify(v)}`).join(', ');
     out.push({ t_s: t, kind: typeof e.kind === 'string' ? e.kind : 'event', detail });
   }
   return out.sort((a, b) => a.t_s - b.t_s);
