@@ -23,6 +23,7 @@ from backend.auth.views import router as auth_router
 from backend.config import Settings
 from backend.database.core import Database, upgrade
 from backend.patient.views import router as patient_router
+from backend.recording.views import router as recording_router
 from backend.user.views import router as user_router
 from backend.device.service import DeviceRegistry
 from backend.device.views import router as device_router
@@ -83,7 +84,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             db.dispose()
 
     app = FastAPI(title="Rehab console", version="0.1.0", lifespan=lifespan)
-    for router in (auth_router, user_router, patient_router, audit_router, device_router, session_router):
+    for router in (auth_router, user_router, patient_router, audit_router, device_router, session_router, recording_router):
         app.include_router(router)
 
     @app.middleware("http")

@@ -105,6 +105,8 @@ class SessionRunner:
     command_window_fraction : float
         The device waits this share of the period for a command (its
         ``command_wait_fraction``); a later command is a missed deadline.
+    recorder : RecorderThread, optional
+        Gets every accepted state frame, every published command and the events.
     max_force_N : float
         The patient's interaction-force limit: a larger measured force ends the
         session (faulted), and the device's watchdog takes it to its safe state.
@@ -124,6 +126,7 @@ class SessionRunner:
         link_timeout_s: float = 0.5,
         command_window_fraction: float = 0.5,
         max_force_N: float = float("inf"),
+        recorder=None,
     ):
         self.zenoh = session
         self.site = site
@@ -136,6 +139,8 @@ class SessionRunner:
         self.link_timeout_s = max(link_timeout_s, 5 * period_s)
         self.command_window_s = command_window_fraction * period_s
         self.max_force_N = max_force_N
+        # A RecorderThread (or None): submit() queues and returns, the loop never writes.
+        self.recorder = recorder
         self.realtime = False  # set by the loop thread: did it get SCHED_FIFO?
         self.state = SessionState.STARTING
         self.stop_reason: str | None = None
@@ -223,9 +228,14 @@ class SessionRunner:
             if time.monotonic() - self._last_valid > self.link_timeout_s:
                 self._wake()
 
+    def _event(self, kind: str, **fields) -> None:
+        if self.recorder is not None:
+            self.recorder.submit("event", kind, time.time_ns(), **fields)
+
     def _finish(self, state: SessionState, reason: str) -> None:
         self.state = state
         self.stop_reason = reason
+        self._event({"stopped": "stop", "estopped": "estop"}.get(state.value, "fault"), reason=reason)
         for handle in (self._state_sub, self._command_pub):
             try:
                 handle.undeclare()
@@ -257,6 +267,8 @@ class SessionRunner:
             frame = self.state_validator.accept(payload)
             if frame is None:
                 continue
+            if self.recorder is not None:
+                self.recorder.submit("state", frame, payload, time.time_ns())
             arrival = time.monotonic()
             self._last_valid = arrival
             if prev_arrival is not None:
@@ -277,6 +289,7 @@ class SessionRunner:
             if seq0 is None:
                 seq0 = frame.seq
                 self.state = SessionState.RUNNING
+                self._event("start", period_s=period)
                 self._running.set()
             self._control(frame, ((frame.seq - seq0) % (1 << 32)) * period)
 
@@ -304,7 +317,10 @@ class SessionRunner:
             u_c = min(max(u_c, lo), hi)
         self._command_seq += 1
         command = CommandFrame(self._command_seq, time.time_ns(), self.session_tag, frame.seq, 0, (u_c, out.x_c_m))
-        self._command_pub.put(encode(command))
+        raw = encode(command)
+        self._command_pub.put(raw)
+        if self.recorder is not None:
+            self.recorder.submit("command", command, raw, time.time_ns())
         latency_s = (time.time_ns() - frame.t_ns) * 1e-9
         self.stats.command_latency.add(latency_s)
         self.stats.commands += 1

@@ -18,6 +18,7 @@ import zenoh
 
 from backend.database.core import Database
 from backend.device.service import DeviceRegistry
+from backend.patient.service import PatientNotFound, visible_patient
 from backend.session.admittance import AdmittanceGains, InnerPdGains
 from backend.session.models import SessionRecord
 from backend.session.schemas import DeviceFlags, RecordingInfo, SessionCreate, SessionRead, SessionStats
@@ -26,13 +27,28 @@ from backend.session.worker import SessionProcess, WorkerSpec
 from backend.timeutil import as_utc, utcnow
 from hardware.plants.pneumatic_cylinder import CylinderGeometry
 
-__all__ = ["SessionError", "Session", "SessionManager", "effective_limits"]
+__all__ = ["SessionError", "Session", "SessionManager", "effective_limits", "visible_session_record"]
 
 log = logging.getLogger(__name__)
 
 WORKER_START_TIMEOUT_S = 15.0
 # Keep the stroke's last 5 mm free: x_c never asks for the end cushion.
 _STROKE_MARGIN_M = 0.005
+
+
+def visible_session_record(db, *, user, session_id: str, treat: bool = False) -> SessionRecord:
+    """A session's row if ``user`` may see (``treat``: run) its patient.
+
+    Raises
+    ------
+    PatientNotFound
+        If there is no such session or its patient is not the user's to see.
+    """
+    row = db.get(SessionRecord, session_id)
+    if row is None:
+        raise PatientNotFound(session_id)
+    visible_patient(db, user=user, patient_id=row.patient_id, treat=treat)
+    return row
 
 
 class SessionError(Exception):
@@ -212,6 +228,16 @@ class SessionManager:
             zenoh_connect=self._worker_connect,
             recording_path=str(recording_path),
             device_info=info,
+            metadata={
+                "session_id": session_id,
+                "patient_id": spec.patient_id,
+                "therapist_id": therapist_id,
+                "mode": spec.mode,
+                "gains": spec.gains.model_dump(),
+                "trajectory": spec.trajectory.model_dump(),
+                "period_s": period_s,
+                "limits": {"x_c_m": list(limits["x_c_m"]), "max_force_N": limits["max_force_N"]},
+            },
         )
         runner = SessionProcess(spec=worker, zenoh_session=self._zenoh, on_finish=self._on_finish)
         session = Session(session_id, spec, runner, period_s, therapist_id, recording_path)

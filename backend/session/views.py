@@ -21,7 +21,7 @@ from backend.patient.models import PatientAssignment
 from backend.patient.service import PatientNotFound, visible_patient
 from backend.session.models import SessionRecord
 from backend.session.schemas import SessionCreate, SessionRead
-from backend.session.service import SessionError, SessionManager, read_record
+from backend.session.service import SessionError, SessionManager, read_record, visible_session_record
 from backend.user.models import ROLES, User
 
 router = APIRouter(prefix="/api/sessions", tags=["sessions"])
@@ -42,15 +42,10 @@ def _manager(request: Request) -> SessionManager:
 
 
 def _visible_record(db: DbSession, user: User, session_id: str, *, treat: bool = False) -> SessionRecord:
-    """The session's row if ``user`` may see (``treat``: run) its patient; 404 otherwise."""
-    row = db.get(SessionRecord, session_id)
-    if row is None:
-        raise HTTPException(404, f"unknown session {session_id!r}")
     try:
-        visible_patient(db, user=user, patient_id=row.patient_id, treat=treat)
+        return visible_session_record(db, user=user, session_id=session_id, treat=treat)
     except PatientNotFound as exc:
         raise HTTPException(404, f"unknown session {session_id!r}") from exc
-    return row
 
 
 def _read(request: Request, row: SessionRecord) -> SessionRead:

@@ -18,6 +18,7 @@ from __future__ import annotations
 import gc
 import logging
 import multiprocessing
+import sys
 import threading
 import time
 from dataclasses import dataclass
@@ -25,12 +26,14 @@ from multiprocessing.connection import Connection
 
 import zenoh
 
+from backend.recording.writer import RecorderThread, SessionRecorder
 from backend.session.admittance import AdmittanceController, AdmittanceGains, InnerPdGains
 from backend.session.runner import SessionRunner, SessionState
 from backend.session.telemetry import TelemetryBuffer
 from backend.session.trajectory import Trajectory
 from hardware.plants.pneumatic_cylinder import CylinderGeometry
 from hardware.protocol import keys
+from hardware.protocol.schemas import COMMAND_SCHEMAS, STATE_SCHEMAS
 from hardware.protocol.frames import (
     EstopAction,
     EstopFrame,
@@ -69,6 +72,7 @@ class WorkerSpec:
     zenoh_connect: tuple[str, ...]
     recording_path: str
     device_info: dict
+    metadata: dict  # kept in the recording: ids, gains, trajectory; no personal data
 
 
 def _worker_main(spec: WorkerSpec, conn: Connection) -> None:
@@ -76,7 +80,21 @@ def _worker_main(spec: WorkerSpec, conn: Connection) -> None:
     # Before Zenoh starts its threads, so that they inherit the real-time policy:
     # the frames cross those threads too.
     make_current_thread_realtime()
+    # The recorder thread holds the GIL for up to half a millisecond per chunk:
+    # let the loop thread take it back well within a 1 kHz period.
+    sys.setswitchinterval(0.0002)
     session = zenoh.open(make_config(mode="peer", connect=list(spec.zenoh_connect)))
+    recorder = RecorderThread(
+        SessionRecorder(
+            spec.recording_path,
+            session_id=spec.session_id,
+            device_id=spec.device_id,
+            device_kind=spec.device_info.get("kind", "pneumatic"),
+            state_channels=STATE_SCHEMAS["pneumatic"],
+            command_channels=COMMAND_SCHEMAS["pneumatic"],
+            metadata=spec.metadata,
+        )
+    )
     controller = AdmittanceController(spec.gains, spec.inner_pd, spec.period_s, x_c_limits_m=spec.x_c_limits_m)
     runner = SessionRunner(
         session=session,
@@ -90,6 +108,7 @@ def _worker_main(spec: WorkerSpec, conn: Connection) -> None:
         link_timeout_s=spec.link_timeout_s,
         command_window_fraction=spec.command_window_fraction,
         max_force_N=spec.max_force_N,
+        recorder=recorder,
     )
     telemetry_pub = session.declare_publisher(keys.session_key(spec.site, spec.session_id, "telemetry"))
     gc.collect()
@@ -124,6 +143,7 @@ def _worker_main(spec: WorkerSpec, conn: Connection) -> None:
     finally:
         runner.request_stop("worker exiting")
         runner.join(timeout=2.0)
+        recorder.stop()
         session.close()
         conn.close()
 
