@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import io
 import math
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -39,12 +40,22 @@ def _row(db: DbSession, user: User, session_id: str) -> SessionRecord:
         raise HTTPException(404, f"unknown session {session_id!r}") from exc
 
 
+@lru_cache(maxsize=4)
+def _open(path: str, _mtime_ns: int, _size: int) -> Recording:
+    # Keyed on the file's state: a chart zooming through a finished session reuses
+    # the loaded tables (reading a long session takes seconds); a growing file is reread.
+    recording = open_recording(path)
+    recording.summary()  # load the tables now, once
+    return recording
+
+
 def _recording(row: SessionRecord) -> Recording:
     path = Path(row.recording_path) if row.recording_path else None
     if path is None or not path.is_file():
         raise HTTPException(404, "this session has no recording")
+    stat = path.stat()
     try:
-        return open_recording(path)
+        return _open(str(path), stat.st_mtime_ns, stat.st_size)
     except RecordingError as exc:
         raise HTTPException(409, f"the recording cannot be read: {exc}") from exc
 
