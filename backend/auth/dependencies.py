@@ -18,6 +18,7 @@ from backend.user.models import User
 __all__ = ["COOKIE_NAME", "get_db", "current_user", "require_role", "client_ip", "user_from_websocket"]
 
 COOKIE_NAME = "rehab_session"
+BACKGROUND_HEADER = "x-rehab-background"
 
 
 def get_db(request: Request) -> Iterator[Session]:
@@ -39,7 +40,9 @@ def _token(headers, cookies) -> str | None:
 def current_user(request: Request, db: Session = Depends(get_db)) -> User:
     """The logged-in user; 401 if there is no live session."""
     token = _token(request.headers, request.cookies)
-    found = lookup(db, token=token, policy=request.app.state.auth_policy) if token else None
+    # The SPA marks its timer polls so that they do not count as the user's activity.
+    activity = request.headers.get(BACKGROUND_HEADER) != "1"
+    found = lookup(db, token=token, policy=request.app.state.auth_policy, activity=activity) if token else None
     if found is None:
         raise HTTPException(401, "not logged in or session expired", headers={"WWW-Authenticate": "Bearer"})
     request.state.user, request.state.auth_session = found

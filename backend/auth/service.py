@@ -73,8 +73,12 @@ def login(db: Session, *, username: str, password: str, ip: str, policy: AuthPol
     return user, token
 
 
-def lookup(db: Session, *, token: str, policy: AuthPolicy) -> tuple[User, AuthSession] | None:
-    """The user of a live session token, or None if unknown, revoked or expired."""
+def lookup(db: Session, *, token: str, policy: AuthPolicy, activity: bool = True) -> tuple[User, AuthSession] | None:
+    """The user of a live session token, or None if unknown, revoked or expired.
+
+    ``activity=False`` (a page's background poll) checks the session without
+    counting as use, so an open tab alone never keeps a login alive.
+    """
     auth = db.scalar(select(AuthSession).where(AuthSession.token_sha256 == token_sha256(token)))
     if auth is None or auth.revoked_at is not None:
         return None
@@ -87,7 +91,7 @@ def lookup(db: Session, *, token: str, policy: AuthPolicy) -> tuple[User, AuthSe
     user = db.get(User, auth.user_id)
     if user is None or not user.active:
         return None
-    if idle_s > policy.touch_interval_s:
+    if activity and idle_s > policy.touch_interval_s:
         auth.last_seen_at = now
         db.commit()
     return user, auth

@@ -86,3 +86,18 @@ def test_a_deactivated_user_is_logged_out(api):
     users = {u["username"]: u["id"] for u in api.client("admin").get("/api/users").json()}
     api.client("admin").patch(f"/api/users/{users['viewer']}", json={"active": False})
     assert viewer.get("/api/auth/me").status_code == 401
+
+
+def test_background_polls_do_not_keep_a_login_alive(api):
+    client = api.client("therapist")
+    _age_session(api, last_seen_at=utcnow() - timedelta(minutes=29))
+    assert client.get("/api/devices", headers={"X-Rehab-Background": "1"}).status_code == 200
+    _age_session_by(api, minutes=2)  # two more idle minutes: 31 in all, polls or not
+    assert client.get("/api/devices", headers={"X-Rehab-Background": "1"}).status_code == 401
+
+
+def _age_session_by(api, *, minutes: float) -> None:
+    with api.db().session() as db:
+        for auth in db.scalars(select(AuthSession)):
+            auth.last_seen_at = auth.last_seen_at - timedelta(minutes=minutes)
+        db.commit()
