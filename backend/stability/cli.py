@@ -270,7 +270,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     c.add_argument("--mad", type=float, default=0.0, help="M_ad [kg] (default 0)")
     c.add_argument("--leg", metavar="MF,CF,KF", help="identified leg impedance (kg, N s/m, N/m)")
     c.add_argument("--leg-std", metavar="MF,CF,KF", help="its standard errors")
-    c.add_argument("--stroke", metavar="LO:HI", help="planned piston range [m]")
+    c.add_argument("--stroke", metavar="LO:HI", help="planned piston range [m]; write --stroke=-0.05:0.05 for a negative LO")
     c.add_argument("--max-spectral-radius", type=float, default=0.98)
     c.set_defaults(handler=_cmd_check)
 

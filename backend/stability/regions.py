@@ -48,6 +48,7 @@ checks this against a dense sample of the box.
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 from dataclasses import dataclass
@@ -421,6 +422,17 @@ def robust_parameter_sets(
 # --- vectorised polynomial machinery ----------------------------------------------
 
 
+@functools.lru_cache(maxsize=2048)
+def _cached_basis(params: RigParameters) -> CharacteristicBasis:
+    # The basis (a matrix exponential and a few polynomial products, ~1-3 ms)
+    # depends only on the frozen parameters; a UI dragging a gain point asks
+    # for the same robust sets again and again.
+    basis = characteristic_basis(params)
+    for array in basis:
+        array.setflags(write=False)
+    return basis
+
+
 def characteristic_coefficients(
     params: RigParameters,
     K_ad_N_per_m: np.ndarray | float,
@@ -440,7 +452,7 @@ def characteristic_coefficients(
         Broadcast shape of the grid.
     """
     if basis is None:
-        basis = characteristic_basis(params)
+        basis = _cached_basis(params)
     a0, a1, a2 = admittance_coefficients(K_ad_N_per_m, C_ad_N_s_per_m, params.M_ad_kg, params.period_s)
     shape = a0.shape
     a0, a1, a2 = (v.reshape(1, -1) for v in (a0, a1, a2))
@@ -634,14 +646,24 @@ def robust_stable_mask(
     *,
     max_spectral_radius: float = 1.0,
 ) -> np.ndarray:
-    """True where the loop is stable with the margin for **every** parameter set."""
-    mask = None
-    for p in parameter_sets:
-        m = stable_mask(p, K_ad_N_per_m, C_ad_N_s_per_m, max_spectral_radius=max_spectral_radius)
-        mask = m if mask is None else (mask & m)
-    if mask is None:
+    """True where the loop is stable with the margin for **every** parameter set.
+
+    Each set after the first is only tested where all earlier ones passed, so
+    the cost falls with the size of the robust region.
+    """
+    if not parameter_sets:
         raise ValueError("no parameter sets")
-    return mask
+    K, C = np.broadcast_arrays(np.asarray(K_ad_N_per_m, float), np.asarray(C_ad_N_s_per_m, float))
+    k_flat, c_flat = K.ravel(), C.ravel()
+    alive = np.arange(k_flat.size)
+    for p in parameter_sets:
+        if alive.size == 0:
+            break
+        coeffs, _ = characteristic_coefficients(p, k_flat[alive], c_flat[alive])
+        alive = alive[schur_stable(coeffs, max_spectral_radius)]
+    mask = np.zeros(k_flat.size, bool)
+    mask[alive] = True
+    return mask.reshape(K.shape)
 
 
 def robust_poles(
@@ -701,7 +723,7 @@ def boundary_curves(
     C = np.atleast_1d(np.asarray(C_ad_N_s_per_m, float))
     if not (0 < K_ad_min_N_per_m < K_ad_max_N_per_m) or n_grid < 2:
         raise ValueError("need 0 < K_ad_min < K_ad_max and n_grid >= 2")
-    basis = characteristic_basis(params)
+    basis = _cached_basis(params)
     K = np.geomspace(K_ad_min_N_per_m, K_ad_max_N_per_m, n_grid)
     stable = stable_mask(params, K[None, :], C[:, None], max_spectral_radius=max_spectral_radius, basis=basis)
     rows, cols = np.nonzero(stable[:, :-1] != stable[:, 1:])
