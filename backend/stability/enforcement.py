@@ -344,7 +344,11 @@ def _reason(
     nearest: dict[str, float] | None,
 ) -> str:
     gains = f"K_ad = {_fmt(K_ad, 'N/m')} with C_ad = {_fmt(C_ad, 'N·s/m')}"
-    cases = "the planned stroke and the patient's leg" if len(sets) > 1 else "this operating point"
+    over_stroke = len({p.actuator_stiffness_N_per_m for p in sets}) > 1
+    over_leg = len({(p.leg_mass_kg, p.leg_damping_N_s_per_m, p.leg_stiffness_N_per_m) for p in sets}) > 1
+    cases = " and ".join(
+        [w for w, on in (("the planned stroke", over_stroke), ("the patient's leg uncertainty", over_leg)) if on]
+    ) or "this operating point"
     if ok:
         return (
             f"{gains} is stable with margin over {cases}: worst-case spectral radius "

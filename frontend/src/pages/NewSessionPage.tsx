@@ -1,13 +1,17 @@
-import { useEffect, useRef, useState, type FormEvent } from 'react';
+import { useCallback, useEffect, useRef, useState, type FormEvent } from 'react';
 import { useNavigate, useSearchParams } from 'react-router-dom';
 import { ApiError, api, errorMessage } from '../api/client';
 import { SESSION_MODES, TRAJECTORY_KINDS, type Device } from '../api/types';
 import { Button } from '../components/Button';
 import { Alert, Card } from '../components/Card';
 import { SelectField, TextField } from '../components/Field';
+import { StabilityPanel } from '../components/stability/StabilityPanel';
+import { clampToRobust, roundInside, strokeRange } from '../components/stability/stabilityMath';
+import type { StabilityMap } from '../api/stability';
 import {
   DEFAULT_SESSION_FORM,
   MAX_AMPLITUDE_M,
+  parseNumber,
   validateSessionForm,
   type SessionFormErrors,
   type SessionFormField,
@@ -45,6 +49,9 @@ export function NewSessionPage() {
   const [devices, setDevices] = useState<Device[] | null>(null);
   const [devicesError, setDevicesError] = useState<string | null>(null);
   const alertRef = useRef<HTMLDivElement>(null);
+  // The stability map of the current settings: typed gains are clamped to its robust region.
+  const stabilityMap = useRef<StabilityMap | null>(null);
+  const [clampNote, setClampNote] = useState<string | null>(null);
 
   // One load is enough here; the Devices page is the live view.
   useEffect(() => {
@@ -74,8 +81,46 @@ export function NewSessionPage() {
     setErrors((errs) => (errs[field] ? { ...errs, [field]: undefined } : errs));
   };
 
+  const numberOf = (text: string): number | null => {
+    const r = parseNumber(text);
+    return 'value' in r ? r.value : null;
+  };
+  const K = numberOf(values.K_ad);
+  const C = numberOf(values.C_ad);
+  const M = numberOf(values.M_ad) ?? 0;
+  const amplitude = numberOf(values.amplitude_m);
+  const stroke = strokeRange(values.trajectory_kind, amplitude ?? 0);
+
+  // Dragged on the map: already inside the robust region.
+  const onMapChange = useCallback((k: number, c: number) => {
+    setValues((v) => ({ ...v, K_ad: String(k), C_ad: String(c) }));
+    setErrors((errs) => (errs.K_ad || errs.C_ad ? { ...errs, K_ad: undefined, C_ad: undefined } : errs));
+    setClampNote(null);
+  }, []);
+  const onMap = useCallback((map: StabilityMap | null) => {
+    stabilityMap.current = map;
+  }, []);
+
+  /** Move typed gains into the robust region; true if they had to move. */
+  const clampGains = (): boolean => {
+    const map = stabilityMap.current;
+    const k = numberOf(values.K_ad);
+    const c = numberOf(values.C_ad);
+    if (!map || k === null || c === null || k < 0 || c < 0) return false;
+    const target = clampToRobust(map, k, c);
+    if (!target || !target.clamped) return false;
+    const r = roundInside(map, target.K, target.C);
+    setValues((v) => ({ ...v, K_ad: String(r.K), C_ad: String(r.C) }));
+    setClampNote(
+      `K_ad ${k} N/m, C_ad ${c} N·s/m is outside the stable region for this stroke; moved to the nearest setting inside it.`,
+    );
+    return true;
+  };
+
   const onSubmit = async (e: FormEvent) => {
     e.preventDefault();
+    // Gains outside the region are moved in first; the therapist sees them before starting.
+    if (clampGains()) return;
     const { errors: found, request } = validateSessionForm(values);
     setErrors(found);
     if (!request) return;
@@ -167,6 +212,7 @@ export function NewSessionPage() {
                   data-testid="field-K_ad"
                   value={values.K_ad}
                   onChange={set('K_ad')}
+                  onBlur={clampGains}
                   error={errors.K_ad}
                 />
                 <TextField
@@ -177,6 +223,7 @@ export function NewSessionPage() {
                   data-testid="field-C_ad"
                   value={values.C_ad}
                   onChange={set('C_ad')}
+                  onBlur={clampGains}
                   error={errors.C_ad}
                 />
                 <TextField
@@ -190,6 +237,12 @@ export function NewSessionPage() {
                   error={errors.M_ad}
                 />
               </div>
+              {clampNote && (
+                <p className="stability-clamp-note" role="status" data-testid="stability-clamp-note">
+                  {clampNote}
+                </p>
+              )}
+              <StabilityPanel K={K} C={C} M={M} stroke={stroke} onChange={onMapChange} onMap={onMap} />
             </fieldset>
 
             <fieldset>
