@@ -467,6 +467,8 @@ def characteristic_coefficients(
 # Columns per block: big enough that numpy's per-call overhead is small, small
 # enough that the work arrays stay in cache (measured best at 8k-16k).
 _BLOCK = 16384
+# Grid points per coefficient chunk: bounds the memory of a 10^6-point map to a few MB.
+_CHUNK = 4 * _BLOCK
 
 
 def _schur_in_place(b: np.ndarray, ok: np.ndarray, kappa: np.ndarray, t1: np.ndarray, t2: np.ndarray, tmp: np.ndarray) -> None:
@@ -622,8 +624,19 @@ def spectral_radius_map(
     """
     if not (0 < rtol < 1):
         raise ValueError("rtol must be in (0, 1)")
-    coeffs, shape = characteristic_coefficients(params, K_ad_N_per_m, C_ad_N_s_per_m, basis)
-    return _spectral_radius_of(coeffs, rtol).reshape(shape)
+    return _chunked(params, K_ad_N_per_m, C_ad_N_s_per_m, basis, lambda coeffs: _spectral_radius_of(coeffs, rtol), float)
+
+
+def _chunked(params, K_ad_N_per_m, C_ad_N_s_per_m, basis, fn, dtype) -> np.ndarray:
+    """Apply ``fn(coeffs) -> (N,)`` chunk by chunk: memory stays bounded for large grids."""
+    K, C = np.broadcast_arrays(np.asarray(K_ad_N_per_m, float), np.asarray(C_ad_N_s_per_m, float))
+    k, c = K.ravel(), C.ravel()
+    basis = basis if basis is not None else _cached_basis(params)
+    out = np.empty(k.size, dtype)
+    for s in range(0, k.size, _CHUNK):
+        coeffs, _ = characteristic_coefficients(params, k[s : s + _CHUNK], c[s : s + _CHUNK], basis)
+        out[s : s + _CHUNK] = fn(coeffs)
+    return out.reshape(K.shape)
 
 
 def stable_mask(
@@ -635,8 +648,7 @@ def stable_mask(
     basis: CharacteristicBasis | None = None,
 ) -> np.ndarray:
     """True where the spectral radius is below ``max_spectral_radius`` (one Schur-Cohn test)."""
-    coeffs, shape = characteristic_coefficients(params, K_ad_N_per_m, C_ad_N_s_per_m, basis)
-    return schur_stable(coeffs, max_spectral_radius).reshape(shape)
+    return _chunked(params, K_ad_N_per_m, C_ad_N_s_per_m, basis, lambda co: schur_stable(co, max_spectral_radius), bool)
 
 
 def robust_stable_mask(
@@ -659,8 +671,7 @@ def robust_stable_mask(
     for p in parameter_sets:
         if alive.size == 0:
             break
-        coeffs, _ = characteristic_coefficients(p, k_flat[alive], c_flat[alive])
-        alive = alive[schur_stable(coeffs, max_spectral_radius)]
+        alive = alive[stable_mask(p, k_flat[alive], c_flat[alive], max_spectral_radius=max_spectral_radius)]
     mask = np.zeros(k_flat.size, bool)
     mask[alive] = True
     return mask.reshape(K.shape)

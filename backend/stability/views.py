@@ -57,6 +57,10 @@ __all__ = [
 MAX_GRID_POINTS = 1_000_000
 #: Longest root-locus sweep.
 MAX_LOCUS_POINTS = 20_000
+#: Most C_ad rows of a map (each gets its own boundary sweep).
+MAX_MAP_ROWS = 20_000
+# Points of the boundary sweeps of one map, all rows together.
+_BOUNDARY_POINTS = 2_000_000
 # Half-stroke of the seed-002 cylinder; the exact check is in the analysis.
 _HALF_STROKE_M = 0.125
 
@@ -151,6 +155,8 @@ class MapRequest(_RigRequest, _RobustMixin):
             )
         if self.kad.lo <= 0:
             raise ValueError("kad.lo must be > 0 (the K_ad axis is logarithmic)")
+        if self.cad.n > MAX_MAP_ROWS:
+            raise ValueError(f"cad.n = {self.cad.n} is more than the limit of {MAX_MAP_ROWS} rows")
         return self
 
 
@@ -227,8 +233,10 @@ def stability_map(req: MapRequest) -> Response:
     fixed_k = req.overrides.k is not None
     try:
         rho = spectral_radius_map(params, kad[None, :], cad[:, None])
+        # As fine as the map (at least 400 points), within a bound on the total work.
+        n_grid = min(max(400, req.kad.n), max(50, _BOUNDARY_POINTS // req.cad.n))
         curves = boundary_curves(
-            params, cad, K_ad_min_N_per_m=req.kad.lo, K_ad_max_N_per_m=req.kad.hi, n_grid=max(400, req.kad.n)
+            params, cad, K_ad_min_N_per_m=req.kad.lo, K_ad_max_N_per_m=req.kad.hi, n_grid=n_grid
         )
         sets = robust_parameter_sets(
             params, leg=_leg(req.leg), leg_std=_leg(req.leg_std), stroke_range_m=req.stroke_range_m, stiffness_fixed=fixed_k
