@@ -87,16 +87,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     for router in (auth_router, user_router, patient_router, audit_router, device_router, session_router, recording_router):
         app.include_router(router)
 
-    @app.middleware("http")
-    async def access_log(request: Request, call_next):
-        # Our own access log instead of uvicorn's: the route's template, never the
-        # query string or the ids in the path, which could name or identify a patient.
-        started = time.perf_counter()
-        response = await call_next(request)
-        route = request.scope.get("route")
-        template = getattr(route, "path", "") or "(no route)"
-        access.info("%s %s %d %.1f ms", request.method, template, response.status_code, (time.perf_counter() - started) * 1e3)
-        return response
+    app.add_middleware(AccessLog)
 
     @app.exception_handler(RequestValidationError)
     async def validation_error(_request: Request, exc: RequestValidationError) -> JSONResponse:
@@ -111,6 +102,32 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     _mount_frontend(app, settings.frontend_dir)
     return app
+
+
+class AccessLog:
+    """Our own access log instead of uvicorn's: the route's template, never the
+    query string or the ids in the path, which could name or identify a patient.
+    (Pure ASGI: a BaseHTTPMiddleware would cost a millisecond a request.)"""
+
+    def __init__(self, app):
+        self.app = app
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] != "http":
+            return await self.app(scope, receive, send)
+        started = time.perf_counter()
+        status = {"code": 0}
+
+        async def send_and_note(message):
+            if message["type"] == "http.response.start":
+                status["code"] = message["status"]
+            await send(message)
+
+        try:
+            await self.app(scope, receive, send_and_note)
+        finally:
+            template = getattr(scope.get("route"), "path", "") or "(no route)"
+            access.info("%s %s %d %.1f ms", scope["method"], template, status["code"], (time.perf_counter() - started) * 1e3)
 
 
 def _mount_frontend(app: FastAPI, dist: Path) -> None:

@@ -79,8 +79,14 @@ def lookup(db: Session, *, token: str, policy: AuthPolicy, activity: bool = True
     ``activity=False`` (a page's background poll) checks the session without
     counting as use, so an open tab alone never keeps a login alive.
     """
-    auth = db.scalar(select(AuthSession).where(AuthSession.token_sha256 == token_sha256(token)))
-    if auth is None or auth.revoked_at is not None:
+    # One query for both rows: this runs on every request.
+    row = db.execute(
+        select(AuthSession, User).join(User, User.id == AuthSession.user_id).where(AuthSession.token_sha256 == token_sha256(token))
+    ).first()
+    if row is None:
+        return None
+    auth, user = row
+    if auth.revoked_at is not None:
         return None
     now = utcnow()
     if (now - as_utc(auth.created_at)).total_seconds() > policy.absolute_lifetime_s:
@@ -88,8 +94,7 @@ def lookup(db: Session, *, token: str, policy: AuthPolicy, activity: bool = True
     idle_s = (now - as_utc(auth.last_seen_at)).total_seconds()
     if idle_s > policy.inactivity_timeout_s:
         return None
-    user = db.get(User, auth.user_id)
-    if user is None or not user.active:
+    if not user.active:
         return None
     if activity and idle_s > policy.touch_interval_s:
         auth.last_seen_at = now

@@ -29,8 +29,18 @@ def _sqlite_pragmas(dbapi_connection, _record) -> None:
     cursor = dbapi_connection.cursor()
     cursor.execute("PRAGMA foreign_keys=ON")
     cursor.execute("PRAGMA journal_mode=WAL")  # readers do not wait for the writer
+    # With WAL, NORMAL is safe against a crash of the process (a power cut may lose
+    # the last commits, never corrupt the file) and saves an fsync per commit.
+    cursor.execute("PRAGMA synchronous=NORMAL")
     cursor.execute("PRAGMA busy_timeout=5000")
     cursor.close()
+
+
+# More connections than the web server's thread pool (anyio's 40 threads): a
+# request holds its connection across several thread-pool calls (dependency,
+# view, cleanup), so a smaller pool can deadlock under load, every thread
+# waiting for a connection that only a waiting thread could give back.
+_POOL = {"pool_size": 20, "max_overflow": 40, "pool_timeout": 10}
 
 
 def make_engine(url: str) -> Engine:
@@ -39,10 +49,10 @@ def make_engine(url: str) -> Engine:
         path = url.split("///", 1)[-1]
         if path and path != ":memory:":
             Path(path).parent.mkdir(parents=True, exist_ok=True)
-        engine = create_engine(url, connect_args={"check_same_thread": False})
+        engine = create_engine(url, connect_args={"check_same_thread": False}, **_POOL)
         event.listen(engine, "connect", _sqlite_pragmas)
         return engine
-    return create_engine(url, pool_pre_ping=True, pool_size=10, max_overflow=20)
+    return create_engine(url, pool_pre_ping=True, **_POOL)
 
 
 def alembic_config(url: str) -> Config:

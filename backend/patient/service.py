@@ -27,7 +27,7 @@ from backend.timeutil import as_utc
 from backend.user.models import User
 
 __all__ = ["PatientNotFound", "AssignmentError", "visible_patient", "list_patients", "create_patient",
-           "update_patient", "set_assignments", "read_model", "summary_model", "timeline"]
+           "update_patient", "set_assignments", "read_model", "summary_models", "timeline"]
 
 
 class PatientNotFound(Exception):
@@ -38,12 +38,18 @@ class AssignmentError(ValueError):
     pass
 
 
-def _assigned(db: Session, patient_id: int, kind: str) -> list[int]:
-    return list(
-        db.scalars(
-            select(PatientAssignment.user_id).where(PatientAssignment.patient_id == patient_id, PatientAssignment.kind == kind)
+def _assignments(db: Session, patient_ids: list[int]) -> dict[int, dict[str, list[int]]]:
+    """``{patient_id: {"therapist": [...], "viewer": [...]}}`` in one query (no N+1)."""
+    found: dict[int, dict[str, list[int]]] = {pid: {"therapist": [], "viewer": []} for pid in patient_ids}
+    if patient_ids:
+        rows = db.execute(
+            select(PatientAssignment.patient_id, PatientAssignment.kind, PatientAssignment.user_id)
+            .where(PatientAssignment.patient_id.in_(patient_ids))
+            .order_by(PatientAssignment.user_id)
         )
-    )
+        for patient_id, kind, user_id in rows:
+            found[patient_id][kind].append(user_id)
+    return found
 
 
 def visible_patient(db: Session, *, user: User, patient_id: int, treat: bool = False) -> Patient:
@@ -59,10 +65,14 @@ def visible_patient(db: Session, *, user: User, patient_id: int, treat: bool = F
         raise PatientNotFound(patient_id)
     if user.role == "admin":
         return patient
-    kinds = ("therapist",) if (treat or user.role == "therapist") else ("viewer",)
-    if user.role == "therapist" or user.role == "viewer":
-        if user.id in {uid for k in kinds for uid in _assigned(db, patient_id, k)}:
-            return patient
+    kind = "therapist" if (treat or user.role == "therapist") else "viewer"
+    assigned = db.scalar(
+        select(PatientAssignment.id).where(
+            PatientAssignment.patient_id == patient_id, PatientAssignment.user_id == user.id, PatientAssignment.kind == kind
+        )
+    )
+    if assigned is not None and user.role in ("therapist", "viewer"):
+        return patient
     raise PatientNotFound(patient_id)
 
 
@@ -122,24 +132,34 @@ def set_assignments(db: Session, *, patient: Patient, spec: Assignments) -> None
     db.flush()
 
 
-def summary_model(db: Session, patient: Patient) -> PatientSummary:
-    return PatientSummary(
+def summary_models(db: Session, patients: list[Patient]) -> list[PatientSummary]:
+    assigned = _assignments(db, [p.id for p in patients])
+    return [
+        PatientSummary(
+            id=p.id,
+            name=p.name,
+            birth_date=p.birth_date,
+            sex=p.sex,
+            therapist_ids=assigned[p.id]["therapist"],
+            updated_at=p.updated_at,
+        )
+        for p in patients
+    ]
+
+
+def read_model(db: Session, patient: Patient) -> PatientRead:
+    assigned = _assignments(db, [patient.id])[patient.id]
+    return PatientRead(
         id=patient.id,
         name=patient.name,
         birth_date=patient.birth_date,
         sex=patient.sex,
-        therapist_ids=_assigned(db, patient.id, "therapist"),
+        therapist_ids=assigned["therapist"],
         updated_at=patient.updated_at,
-    )
-
-
-def read_model(db: Session, patient: Patient) -> PatientRead:
-    return PatientRead(
-        **summary_model(db, patient).model_dump(),
         height_m=patient.height_m,
         mass_kg=patient.mass_kg,
         notes=patient.notes,
-        viewer_ids=_assigned(db, patient.id, "viewer"),
+        viewer_ids=assigned["viewer"],
         anthropometrics=patient.anthropometrics,
         limits=patient.limits,
     )

@@ -26,7 +26,7 @@ from backend.patient.service import (
     list_patients,
     read_model,
     set_assignments,
-    summary_model,
+    summary_models,
     timeline,
     update_patient,
     visible_patient,
@@ -50,7 +50,7 @@ def _patient(db: Session, user: User, patient_id: int, *, treat: bool = False) -
 def list_route(request: Request, q: str | None = Query(default=None, max_length=100), db: Session = Depends(get_db), user: User = Depends(anyone)):
     patients = list_patients(db, user=user, query=q)
     record(db, action="patient.list", actor=user, target_type="patient", ip=client_ip(request))
-    return [summary_model(db, p) for p in patients]
+    return summary_models(db, patients)
 
 
 @router.post("", status_code=201, response_model=PatientRead)

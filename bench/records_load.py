@@ -1,0 +1,157 @@
+"""Patient list and profile endpoints under a loopback load, on SQLite and PostgreSQL.
+
+    python -m bench.records_load [--rate 200] [--duration-s 60] [--db sqlite,postgresql]
+
+For each database: a backend process (uvicorn, as `rehab serve` runs it), one
+therapist with 50 patients, then an open-loop load of ``--rate`` requests per
+second for ``--duration-s`` (half `GET /api/patients`, half
+`GET /api/patients/{id}`, each one audited, so every request also writes).
+Prints p50, p99 and errors per database.  Target: p99 < 50 ms, 0 errors.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import os
+import platform
+import random
+import time
+import uuid
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+
+RESULTS = Path(__file__).resolve().parent / "results"
+
+
+class _Connection:
+    """A minimal HTTP/1.1 keep-alive client: httpx costs the load generator about a
+    millisecond of CPU a request, which on a 2-core machine is taken from the server."""
+
+    def __init__(self, host: str, port: int, cookie: str):
+        self.host, self.port, self.cookie = host, port, cookie
+        self.reader = self.writer = None
+
+    async def get(self, path: str) -> int:
+        if self.writer is None:
+            self.reader, self.writer = await asyncio.open_connection(self.host, self.port)
+        self.writer.write(
+            f"GET {path} HTTP/1.1\r\nHost: {self.host}\r\nCookie: {self.cookie}\r\nConnection: keep-alive\r\n\r\n".encode()
+        )
+        status_line = await self.reader.readline()
+        status = int(status_line.split()[1])
+        length = 0
+        while True:
+            line = await self.reader.readline()
+            if line in (b"\r\n", b""):
+                break
+            name, _, value = line.partition(b":")
+            if name.lower() == b"content-length":
+                length = int(value)
+        await self.reader.readexactly(length)
+        return status
+
+
+async def _load(url: str, cookie: dict, patient_ids: list[int], rate: float, duration_s: float) -> dict:
+    latencies: list[float] = []
+    errors: dict[str, int] = {}
+    rng = random.Random(0)
+    host, port = url.split("//")[1].split(":")
+    cookie_header = "; ".join(f"{k}={v}" for k, v in cookie.items())
+    idle = [_Connection(host, int(port), cookie_header) for _ in range(64)]
+
+    async def one(path: str) -> None:
+        started = time.perf_counter()
+        conn = idle.pop() if idle else _Connection(host, int(port), cookie_header)
+        try:
+            status = await asyncio.wait_for(conn.get(path), timeout=10.0)
+            if status != 200:
+                errors[str(status)] = errors.get(str(status), 0) + 1
+            idle.append(conn)
+        except (OSError, asyncio.TimeoutError, asyncio.IncompleteReadError, ValueError) as exc:
+            errors[type(exc).__name__] = errors.get(type(exc).__name__, 0) + 1
+        latencies.append(time.perf_counter() - started)
+
+    tasks = []
+    t0 = time.perf_counter()
+    n = int(rate * duration_s)
+    for i in range(n):
+        # Open loop: requests leave on schedule whether or not earlier ones came back.
+        delay = t0 + i / rate - time.perf_counter()
+        if delay > 0:
+            await asyncio.sleep(delay)
+        path = "/api/patients" if i % 2 == 0 else f"/api/patients/{rng.choice(patient_ids)}"
+        tasks.append(asyncio.create_task(one(path)))
+    await asyncio.gather(*tasks)
+    elapsed = time.perf_counter() - t0
+    for conn in idle:
+        if conn.writer is not None:
+            conn.writer.close()
+    lat = np.asarray(latencies) * 1e3
+    return {
+        "requests": n,
+        "achieved_rate_per_s": round(n / elapsed, 1),
+        "p50_ms": round(float(np.percentile(lat, 50)), 2),
+        "p99_ms": round(float(np.percentile(lat, 99)), 2),
+        "max_ms": round(float(lat.max()), 2),
+        "errors": errors,
+    }
+
+
+def _run_one(database: str, rate: float, duration_s: float) -> dict:
+    from tests.conftest import Backend
+
+    pg = None
+    url = ""
+    if database == "postgresql":
+        from tests.conftest import free_port
+        from tests.pg import PostgresServer
+
+        pg = PostgresServer(free_port())
+        url = pg.create_database()
+    backend = Backend(f"load{uuid.uuid4().hex[:6]}", database_url=url)
+    try:
+        ids = [backend.patient_id]
+        for i in range(49):
+            r = backend.client.post(
+                "/api/patients",
+                json={"name": f"Load Patient {i:02d}", "birth_date": "1960-01-01", "sex": "other", "height_m": 1.7, "mass_kg": 70},
+            )
+            ids.append(r.json()["id"])
+        cookie = dict(backend.client.cookies)
+        result = asyncio.run(_load(backend.url, cookie, ids, rate, duration_s))
+    finally:
+        backend.close()
+        if pg is not None:
+            pg.stop()
+    return {"database": database, **result}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--rate", type=float, default=200.0)
+    parser.add_argument("--duration-s", type=float, default=60.0)
+    parser.add_argument("--db", default="sqlite,postgresql")
+    args = parser.parse_args(argv)
+    runs = [_run_one(db.strip(), args.rate, args.duration_s) for db in args.db.split(",")]
+    result = {
+        "benchmark": "records_load",
+        "when_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "machine": f"{platform.machine()} {os.cpu_count()} cores, Python {platform.python_version()}",
+        "rate_per_s": args.rate,
+        "duration_s": args.duration_s,
+        "runs": runs,
+        "targets": {"p99_ms": 50, "errors": 0},
+        "meets_targets": all(r["p99_ms"] < 50 and not r["errors"] for r in runs),
+    }
+    print(json.dumps(result, indent=2))
+    RESULTS.mkdir(exist_ok=True)
+    (RESULTS / "records_load.json").write_text(json.dumps(result, indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
