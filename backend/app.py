@@ -30,6 +30,7 @@ from backend.device.views import router as device_router
 from backend.session.admittance import InnerPdGains
 from backend.session.service import SessionManager
 from backend.session.views import router as session_router
+from backend.stability.views import router as stability_router
 from hardware.profiles import load_rig_profile
 from hardware.zenoh_config import make_config
 
@@ -66,6 +67,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             database=db,
             recordings_dir=settings.recordings_dir,
             link_timeout_s=settings.link_timeout_s,
+            rig_profile=settings.rig_profile,
+            allow_unstable_on_simulators=settings.allow_unstable_on_simulators,
         )
         app.state.settings = settings
         app.state.db = db
@@ -86,6 +89,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app = FastAPI(title="Rehab console", version="0.1.0", lifespan=lifespan)
     for router in (auth_router, user_router, patient_router, audit_router, device_router, session_router, recording_router):
         app.include_router(router)
+    app.include_router(stability_router)
 
     app.add_middleware(AccessLog)
 

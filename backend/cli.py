@@ -13,6 +13,7 @@ import subprocess
 import sys
 import time
 
+from backend.stability import cli as stability_cli
 from hardware.node import cli as device_cli
 
 __all__ = ["main"]
@@ -120,6 +121,7 @@ def main(argv: list[str] | None = None) -> int:
         p.add_argument("--host", default="127.0.0.1")
         p.add_argument("--port", type=int, default=8000)
     device_cli.add_arguments(sub.add_parser("device", help="run one simulated device node"))
+    stability_cli.add_arguments(sub.add_parser("stability", help="stability regions of admittance gains (seed 002)"))
     users = sub.add_parser("users", help="manage users").add_subparsers(dest="users_command", required=True)
     create = users.add_parser("create", help="create a user (e.g. the first admin)")
     create.add_argument("--username", required=True)
@@ -130,6 +132,8 @@ def main(argv: list[str] | None = None) -> int:
     database.add_argument("action", choices=["upgrade", "downgrade"])
     database.add_argument("revision", nargs="?", default=None)
     args = parser.parse_args(argv)
+    if args.command == "stability":
+        return stability_cli.run(args)
     if args.command == "users":
         return _users(args)
     if args.command == "db":

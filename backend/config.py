@@ -37,6 +37,8 @@ class Settings:
     database_url: str = ""
     # Set on HTTPS deployments so the session cookie never travels in clear.
     cookie_secure: bool = False
+    # An engineer's switch: simulated rigs accept gains outside the stable region.
+    allow_unstable_on_simulators: bool = False
     inactivity_timeout_s: float = 30 * 60
     absolute_lifetime_s: float = 12 * 3600
     # A device whose state frames stop for this long faults its session.
@@ -78,6 +80,8 @@ class Settings:
             values["database_url"] = env["REHAB_DATABASE_URL"]
         if "REHAB_COOKIE_SECURE" in env:
             values["cookie_secure"] = env["REHAB_COOKIE_SECURE"].lower() in ("1", "true", "yes")
+        if "REHAB_ALLOW_UNSTABLE_GAINS_ON_SIMULATORS" in env:
+            values["allow_unstable_on_simulators"] = env["REHAB_ALLOW_UNSTABLE_GAINS_ON_SIMULATORS"] == "1"
         for name in ("inactivity_timeout_s", "absolute_lifetime_s"):
             if f"REHAB_{name.upper()}" in env:
                 values[name] = float(env[f"REHAB_{name.upper()}"])

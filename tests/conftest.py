@@ -46,7 +46,7 @@ class Backend:
     ``login(name)`` gives a client for any of :data:`USERS`.
     """
 
-    def __init__(self, site: str, database_url: str = ""):
+    def __init__(self, site: str, database_url: str = "", extra_env: dict | None = None):
         self.site = site
         self.data_dir = Path(tempfile.mkdtemp(prefix="rehab-test-"))
         self.http_port = free_port()
@@ -56,6 +56,7 @@ class Backend:
         env = dict(os.environ, REHAB_SITE=site, REHAB_ZENOH_LISTEN=self.zenoh_endpoint, REHAB_DATA_DIR=str(self.data_dir))
         if database_url:
             env["REHAB_DATABASE_URL"] = database_url
+        env.update(extra_env or {})
         self.database_url = database_url or f"sqlite:///{self.data_dir / 'rehab.db'}"
         self.log_path = self.data_dir / "backend.log"
         self._log = open(self.log_path, "wb")
@@ -159,8 +160,17 @@ def backend(site):
 
 
 @pytest.fixture
-def start_device(backend):
-    """Start in-process device nodes attached to the backend's router."""
+def unguarded_backend(site):
+    """A backend whose simulated rigs accept gains outside the stable region."""
+    b = Backend(site, extra_env={"REHAB_ALLOW_UNSTABLE_GAINS_ON_SIMULATORS": "1"})
+    yield b
+    b.close()
+
+
+@pytest.fixture
+def start_device(request):
+    """Start in-process device nodes attached to the test's backend's router."""
+    backend = request.getfixturevalue("unguarded_backend" if "unguarded_backend" in request.fixturenames else "backend")
     nodes: list[DeviceNode] = []
 
     def start(device_id: str = "rig-1", *, period_s: float = 0.016, patient: str = "none", seed: int = 0) -> DeviceNode:

@@ -24,6 +24,7 @@ from backend.session.models import SessionRecord
 from backend.session.schemas import DeviceFlags, RecordingInfo, SessionCreate, SessionRead, SessionStats
 from backend.session.trajectory import Trajectory
 from backend.session.worker import SessionProcess, WorkerSpec
+from backend.stability.enforcement import check_gains, planned_stroke_range_m
 from backend.timeutil import as_utc, utcnow
 from hardware.plants.pneumatic_cylinder import CylinderGeometry
 
@@ -169,7 +170,11 @@ class SessionManager:
         recordings_dir: Path,
         link_timeout_s: float = 0.5,
         history: int = 200,
+        rig_profile: str = "seed-002",
+        allow_unstable_on_simulators: bool = False,
     ):
+        self._rig_profile = rig_profile
+        self._allow_unstable_on_simulators = allow_unstable_on_simulators
         self._worker_connect = tuple(worker_connect)
         self._zenoh = zenoh_session
         self._devices = devices
@@ -204,6 +209,7 @@ class SessionManager:
             raise SessionError(409, f"device {spec.device_id!r} has its e-stop latched; re-arm it first")
         limits = effective_limits(device_info=info, patient_limits=patient_limits)
         t = spec.trajectory
+        self._check_gains(spec, simulated=bool(info.get("simulated")))
         if t.kind != "hold" and not (limits["x_c_m"][0] <= -abs(t.amplitude_m) and abs(t.amplitude_m) <= limits["x_c_m"][1]):
             raise SessionError(
                 422, f"trajectory amplitude {t.amplitude_m} m leaves the patient's stroke range {list(limits['x_c_m'])} m"
@@ -272,6 +278,32 @@ class SessionManager:
             raise SessionError(409, f"device {spec.device_id!r} sent no valid state: {runner.stop_reason}")
         self._save(session)
         return session
+
+    def _check_gains(self, spec: SessionCreate, *, simulated: bool) -> None:
+        """Refuse gains outside the robust stable region (422 with the nearest stable ones).
+
+        ``allow_unstable_on_simulators`` lets a simulated rig run them anyway: an
+        engineer's switch to show instability (and the tests that must), never
+        honoured for a real device.
+        """
+        if simulated and self._allow_unstable_on_simulators:
+            return
+        g, t = spec.gains, spec.trajectory
+        verdict = check_gains(
+            rig=self._rig_profile,
+            stroke_range_m=planned_stroke_range_m(t.kind, t.amplitude_m),
+            K_ad=g.K_ad_N_per_m,
+            C_ad=g.C_ad_N_s_per_m,
+            M_ad=g.M_ad_kg,
+        )
+        if not verdict.ok:
+            nearest = verdict.nearest_stable
+            hint = (
+                f" Nearest stable gains: K_ad = {nearest['K_ad_N_per_m']:.0f} N/m, C_ad = {nearest['C_ad_N_s_per_m']:.1f} N·s/m."
+                if nearest
+                else " No nearby gains are stable for this rig."
+            )
+            raise SessionError(422, f"{verdict.reason}{hint}")
 
     def _trim(self) -> None:
         finished = [s for s in self._sessions.values() if s.runner.state.finished]

@@ -25,10 +25,11 @@ import json
 from typing import Any
 
 import numpy as np
-from fastapi import APIRouter, HTTPException
+from fastapi import APIRouter, Depends, HTTPException
 from fastapi.responses import Response
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from backend.auth.dependencies import require_role
 from backend.stability.admittance_loop import RigParameters, _stacked_roots
 from backend.stability.enforcement import check_gains
 from backend.stability.regions import (
@@ -40,6 +41,7 @@ from backend.stability.regions import (
     short_parameters,
     spectral_radius_map,
 )
+from backend.user.models import ROLES
 from hardware.profiles import available_rig_profiles, load_rig_profile
 
 __all__ = [
@@ -64,7 +66,8 @@ _BOUNDARY_POINTS = 2_000_000
 # Half-stroke of the seed-002 cylinder; the exact check is in the analysis.
 _HALF_STROKE_M = 0.125
 
-router = APIRouter(prefix="/api/stability", tags=["stability"])
+# For anyone logged in: the analyses show no patient data.
+router = APIRouter(prefix="/api/stability", tags=["stability"], dependencies=[Depends(require_role(*ROLES))])
 
 _STRICT = ConfigDict(extra="forbid", allow_inf_nan=False)
 

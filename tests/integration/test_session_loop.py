@@ -45,9 +45,20 @@ def test_stable_gains_follow_the_desired_path(backend, start_device):
     assert np.max(np.abs(x)) < 0.05 and np.all(np.isfinite(force))
 
 
-def test_admittance_below_the_lower_boundary_diverges(backend, start_device):
+def test_unstable_gains_are_refused_with_the_nearest_stable_ones(backend, start_device):
+    start_device()
+    body = {"patient_id": backend.patient_id, "device_id": "rig-1", "mode": "active-assisted",
+            "gains": {"K_ad_N_per_m": 100.0, "C_ad_N_s_per_m": 15.0, "M_ad_kg": 0.0}}
+    r = backend.client.post("/api/sessions", json=body)
+    assert r.status_code == 422 and "Nearest stable gains: K_ad =" in r.json()["detail"], r.text
+    assert backend.client.get("/api/devices/rig-1").json()["busy_session_id"] is None
+
+
+def test_admittance_below_the_lower_boundary_diverges(unguarded_backend, start_device):
     # Seed 002: at C_ad = 15 N s/m the loop is unstable for K_ad below ~969 N/m,
     # through a real pole on the negative axis (a growing period-2 oscillation).
+    # The backend refuses such gains; this one lets the simulator run them.
+    backend = unguarded_backend
     start_device()
     s = start_session(backend, K_ad=100.0, C_ad=15.0)
     data, statuses = collect(backend, s["id"], 4.0)

@@ -11,6 +11,9 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from fastapi.testclient import TestClient
 
+from backend.auth.dependencies import current_user
+from backend.user.models import User
+
 from backend.stability.views import router
 
 
@@ -18,6 +21,8 @@ from backend.stability.views import router
 def client() -> TestClient:
     app = FastAPI()
     app.include_router(router)
+    # The router needs a logged-in user; the access test covers that. Here: a therapist.
+    app.dependency_overrides[current_user] = lambda: User(id=1, username="t", role="therapist", active=True)
 
     # As backend/app.py does: keep where and why, never echo the input (NaN is not JSON).
     @app.exception_handler(RequestValidationError)
