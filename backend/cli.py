@@ -47,11 +47,44 @@ def _die_with_parent() -> None:
         pass
 
 
+def _first_admin(settings) -> None:
+    """On a machine with no users yet, create ``admin`` with a random password kept in
+    a file only its owner can read: the path is printed, the password never is."""
+    import os
+    import secrets
+
+    from sqlalchemy import func, select
+
+    from backend.database.core import Database, upgrade
+    from backend.user.models import User
+    from backend.user.schemas import UserCreate
+    from backend.user.service import create_user
+
+    settings.data_dir.mkdir(parents=True, exist_ok=True)
+    upgrade(settings.effective_database_url)
+    db = Database(settings.effective_database_url)
+    try:
+        with db.session() as session:
+            if session.scalar(select(func.count()).select_from(User)):
+                return
+            password = secrets.token_urlsafe(12)
+            create_user(session, spec=UserCreate(username="admin", password=password, role="admin", display_name="Administrator"))
+            session.commit()
+        path = settings.data_dir / "initial-admin-password.txt"
+        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+        with os.fdopen(fd, "w") as fh:
+            fh.write(password + "\n")
+        print(f"First start: created user 'admin'; its password is in {path.resolve()} (readable by you only).", flush=True)
+    finally:
+        db.dispose()
+
+
 def _run(args: argparse.Namespace) -> int:
     """Start the simulated devices as their own processes, then serve the backend."""
     from backend.config import Settings
 
     settings = Settings.from_env()
+    _first_admin(settings)
     connect = [arg for endpoint in settings.worker_endpoints() for arg in ("--connect", endpoint)]
     children = []
     for kind, device_id in SIMULATED_DEVICES:

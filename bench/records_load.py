@@ -71,7 +71,7 @@ async def _load(url: str, cookie: dict, patient_ids: list[int], rate: float, dur
             if status != 200:
                 errors[str(status)] = errors.get(str(status), 0) + 1
             idle.append(conn)
-        except (OSError, asyncio.TimeoutError, asyncio.IncompleteReadError, ValueError) as exc:
+        except (OSError, asyncio.TimeoutError, asyncio.IncompleteReadError, ValueError, IndexError) as exc:
             errors[type(exc).__name__] = errors.get(type(exc).__name__, 0) + 1
         latencies.append(time.perf_counter() - started)
 
