@@ -14,8 +14,10 @@ from pathlib import Path
 
 import zenoh
 from fastapi import FastAPI, HTTPException, Request
+from fastapi.exception_handlers import http_exception_handler
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import FileResponse, JSONResponse
+from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from backend.audit.views import router as audit_router
 from backend.auth.service import AuthPolicy
@@ -99,6 +101,15 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         # and would put patient data into error bodies later: keep where and why only.
         detail = [{"loc": list(e.get("loc", ())), "msg": e.get("msg", ""), "type": e.get("type", "")} for e in exc.errors()]
         return JSONResponse({"detail": detail}, status_code=422)
+
+    @app.exception_handler(StarletteHTTPException)
+    async def http_error(request: Request, exc: StarletteHTTPException) -> JSONResponse:
+        # A 422 has one documented shape, FastAPI's list of {loc, msg, type}: our
+        # own refusals (a limit outside the device's, unstable gains) take it too.
+        if exc.status_code == 422 and isinstance(exc.detail, str):
+            body = {"detail": [{"loc": [], "msg": exc.detail, "type": "value_error"}]}
+            return JSONResponse(body, status_code=422, headers=getattr(exc, "headers", None))
+        return await http_exception_handler(request, exc)
 
     @app.get("/api/health", tags=["health"])
     def health() -> dict:

@@ -50,7 +50,7 @@ def test_unstable_gains_are_refused_with_the_nearest_stable_ones(backend, start_
     body = {"patient_id": backend.patient_id, "device_id": "rig-1", "mode": "active-assisted",
             "gains": {"K_ad_N_per_m": 100.0, "C_ad_N_s_per_m": 15.0, "M_ad_kg": 0.0}}
     r = backend.client.post("/api/sessions", json=body)
-    assert r.status_code == 422 and "Nearest stable gains: K_ad =" in r.json()["detail"], r.text
+    assert r.status_code == 422 and "Nearest stable gains: K_ad =" in r.json()["detail"][0]["msg"], r.text
     assert backend.client.get("/api/devices/rig-1").json()["busy_session_id"] is None
 
 

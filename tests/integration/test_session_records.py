@@ -52,7 +52,7 @@ def test_a_sessions_stroke_is_the_patients_narrowed_to_the_device(backend, start
         "trajectory": {"kind": "sine", "amplitude_m": 0.05, "frequency_hz": 0.2},
     }
     r = backend.client.post("/api/sessions", json=body)
-    assert r.status_code == 422 and "stroke range" in r.json()["detail"]
+    assert r.status_code == 422 and "stroke range" in r.json()["detail"][0]["msg"]
     assert backend.client.get("/api/devices/rig-1").json()["busy_session_id"] is None
 
 

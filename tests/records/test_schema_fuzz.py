@@ -40,7 +40,8 @@ def test_no_server_error_and_responses_match_the_schema(server, openapi_schema):
     for operation in operations:
 
         @given(case=operation.as_strategy())
-        @settings(max_examples=12, deadline=None, suppress_health_check=list(HealthCheck), database=None)
+        # derandomize: the same bounded run every time, so CI is repeatable.
+        @settings(max_examples=12, deadline=None, suppress_health_check=list(HealthCheck), database=None, derandomize=True)
         def check(case):
             # What the issue asks: no 5xx and responses that match their schema.  Not
             # "every schema-valid body is accepted": validators the schema cannot say
