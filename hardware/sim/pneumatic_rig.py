@@ -9,8 +9,8 @@ Physics, integrated with a fixed step finer than the control period:
   without it being programmed in: it is what a closed gas volume does.
 * Two on/off valves, one per chamber, driven by PWM at the control period
   (seed 002 takes the sampling period equal to T_PWM = 16 ms).  In each PWM
-  period a valve connects its chamber to supply or to exhaust for an on-time and
-  is closed for the rest.  Flow through an open valve is the ISO 6358 model
+  period a valve connects its chamber to supply or to exhaust for an on-time
+  centred in the period and is closed for the rest.  Flow through an open valve is the ISO 6358 model
   (sonic conductance C, critical pressure ratio b).
 * The valve driver (the device's firmware) turns the controller output u_c,
   which stands for k*x_e (seed 002, after eq. 10), into target air masses that
@@ -237,12 +237,17 @@ class PneumaticRigSimulator:
         dt = duration_s / n
         total_mass = c.moving_mass_kg + c.leg_mass_kg
         half = g.stroke_m / 2.0
+        # Centre-aligned PWM: each valve's pulse sits in the middle of the period, so
+        # the air it moves arrives, on average, half a period after the command, as
+        # with the paper's continuous lag (an edge-aligned pulse arrives earlier and
+        # moves boundary 2 of the stability region up by about 13 %).
+        windows = [((duration_s - on) / 2.0, (duration_s + on) / 2.0) for on in self._on_time_s]
         for i in range(n):
             t0 = i * dt
             p1, p2 = self.pressures_Pa()
-            # Share of this substep each valve is open (exact PWM edge within the step).
-            open1 = min(max(self._on_time_s[0] - t0, 0.0), dt)
-            open2 = min(max(self._on_time_s[1] - t0, 0.0), dt)
+            # Share of this substep each valve is open (exact PWM edges within the step).
+            open1 = max(0.0, min(t0 + dt, windows[0][1]) - max(t0, windows[0][0]))
+            open2 = max(0.0, min(t0 + dt, windows[1][1]) - max(t0, windows[1][0]))
             self.m1_kg = max(1e-9, self.m1_kg + open1 * self._chamber_flow(self._direction[0], p1))
             self.m2_kg = max(1e-9, self.m2_kg + open2 * self._chamber_flow(self._direction[1], p2))
             f_p = self.piston_force_N()
