@@ -70,6 +70,23 @@ async def _viewers(url: str, cookie: str, n: int, duration_s: float) -> list[int
     return counts
 
 
+def _device_status(endpoint: str, site: str) -> dict:
+    """The device node's own counters (its info queryable): overruns, rejected commands."""
+    import zenoh
+
+    from hardware.protocol import keys
+    from hardware.zenoh_config import make_config
+
+    session = zenoh.open(make_config(mode="client", connect=[endpoint]))
+    try:
+        for reply in session.get(keys.device_key(site, "rig-1", "info"), timeout=3.0):
+            if reply.ok is not None:
+                return json.loads(reply.ok.payload.to_bytes())["status"]
+    finally:
+        session.close()
+    return {}
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--duration-s", type=float, default=60.0)
@@ -132,6 +149,7 @@ def main(argv: list[str] | None = None) -> int:
         elapsed = time.monotonic() - t0
         read = client.get(f"/api/sessions/{session_id}").json()
         client.post(f"/api/sessions/{session_id}/stop")
+        device_status = _device_status(endpoint, site)
     finally:
         client.close()
         for p in (device, backend):
@@ -160,6 +178,7 @@ def main(argv: list[str] | None = None) -> int:
         "missed_deadlines": st["missed_deadlines"],
         "missed_share_percent": round(100.0 * st["missed_deadlines"] / max(1, expected), 4),
         "frames_lost": st["rejected"]["gap"],
+        "device": device_status,
         "viewer_samples_per_s": [round(c / elapsed, 1) for c in counts],
         "targets": {"period_error_p99_ms": 0.5, "missed_share_percent": 0.1},
     }

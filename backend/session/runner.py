@@ -14,6 +14,7 @@ in the web server's process, whose GIL and garbage would cost it deadlines.
 from __future__ import annotations
 
 import enum
+import json
 import logging
 import math
 import threading
@@ -105,8 +106,9 @@ class SessionRunner:
     command_window_fraction : float
         The device waits this share of the period for a command (its
         ``command_wait_fraction``); a later command is a missed deadline.
-    recorder : RecorderThread, optional
-        Gets every accepted state frame, every published command and the events.
+    events_key : str, optional
+        Where the loop publishes its events (start, stop, e-stop, fault, gain
+        change) as JSON, for the session's recorder process and any monitor.
     max_force_N : float
         The patient's interaction-force limit: a larger measured force ends the
         session (faulted), and the device's watchdog takes it to its safe state.
@@ -126,7 +128,7 @@ class SessionRunner:
         link_timeout_s: float = 0.5,
         command_window_fraction: float = 0.5,
         max_force_N: float = float("inf"),
-        recorder=None,
+        events_key: str | None = None,
     ):
         self.zenoh = session
         self.site = site
@@ -139,8 +141,7 @@ class SessionRunner:
         self.link_timeout_s = max(link_timeout_s, 5 * period_s)
         self.command_window_s = command_window_fraction * period_s
         self.max_force_N = max_force_N
-        # A RecorderThread (or None): submit() queues and returns, the loop never writes.
-        self.recorder = recorder
+        self.events_key = events_key
         self.realtime = False  # set by the loop thread: did it get SCHED_FIFO?
         self.state = SessionState.STARTING
         self.stop_reason: str | None = None
@@ -156,6 +157,7 @@ class SessionRunner:
         self._thread: threading.Thread | None = None
         self._command_seq = 0
         self._running = threading.Event()
+        self._pending_gains = None
 
     # -- control ---------------------------------------------------------------
     def start(self) -> None:
@@ -172,6 +174,15 @@ class SessionRunner:
         self._thread.start()
         self._monitor = threading.Thread(target=self._watch_link, name=f"session-{self.device_id}-link", daemon=True)
         self._monitor.start()
+
+    def change_gains(self, gains) -> None:
+        """Take new admittance gains at the next period (already checked by the caller).
+
+        The loop thread applies them between two periods; the filter keeps its
+        memory, so the change is bumpless in delta_x.
+        """
+        with self._lock:
+            self._pending_gains = gains
 
     def request_stop(self, reason: str = "stopped by user") -> None:
         """Ask the loop to stop; the device falls to its safe state by its watchdog."""
@@ -229,8 +240,9 @@ class SessionRunner:
                 self._wake()
 
     def _event(self, kind: str, **fields) -> None:
-        if self.recorder is not None:
-            self.recorder.submit("event", kind, time.time_ns(), **fields)
+        if self.events_key is not None:
+            event = {"kind": kind, "t_ns": time.time_ns(), **fields}
+            self.zenoh.put(self.events_key, json.dumps(event).encode())
 
     def _finish(self, state: SessionState, reason: str) -> None:
         self.state = state
@@ -267,8 +279,6 @@ class SessionRunner:
             frame = self.state_validator.accept(payload)
             if frame is None:
                 continue
-            if self.recorder is not None:
-                self.recorder.submit("state", frame, payload, time.time_ns())
             arrival = time.monotonic()
             self._last_valid = arrival
             if prev_arrival is not None:
@@ -294,6 +304,11 @@ class SessionRunner:
             self._control(frame, ((frame.seq - seq0) % (1 << 32)) * period)
 
     def _control(self, frame: StateFrame, t_s: float) -> None:
+        if self._pending_gains is not None:
+            with self._lock:
+                gains, self._pending_gains = self._pending_gains, None
+            self.controller.set_gains(gains)
+            self._event("gain_change", K_ad_N_per_m=gains.K_ad_N_per_m, C_ad_N_s_per_m=gains.C_ad_N_s_per_m, M_ad_kg=gains.M_ad_kg)
         x_m, _v, force_N, p1_Pa, p2_Pa, _u = frame.values
         if abs(force_N) > self.max_force_N:
             with self._lock:
@@ -319,8 +334,6 @@ class SessionRunner:
         command = CommandFrame(self._command_seq, time.time_ns(), self.session_tag, frame.seq, 0, (u_c, out.x_c_m))
         raw = encode(command)
         self._command_pub.put(raw)
-        if self.recorder is not None:
-            self.recorder.submit("command", command, raw, time.time_ns())
         latency_s = (time.time_ns() - frame.t_ns) * 1e-9
         self.stats.command_latency.add(latency_s)
         self.stats.commands += 1

@@ -21,7 +21,7 @@ from backend.device.service import DeviceRegistry
 from backend.patient.service import PatientNotFound, visible_patient
 from backend.session.admittance import AdmittanceGains, InnerPdGains
 from backend.session.models import SessionRecord
-from backend.session.schemas import DeviceFlags, RecordingInfo, SessionCreate, SessionRead, SessionStats
+from backend.session.schemas import DeviceFlags, PneumaticGains, RecordingInfo, SessionCreate, SessionRead, SessionStats
 from backend.session.trajectory import Trajectory
 from backend.session.worker import SessionProcess, WorkerSpec
 from backend.stability.enforcement import check_gains, planned_stroke_range_m
@@ -87,6 +87,7 @@ class Session:
     period_s: float
     therapist_id: int
     recording_path: Path
+    simulated: bool = False
     started_at: datetime = field(default_factory=utcnow)
     stopped_at: datetime | None = None
 
@@ -246,7 +247,7 @@ class SessionManager:
             },
         )
         runner = SessionProcess(spec=worker, zenoh_session=self._zenoh, on_finish=self._on_finish)
-        session = Session(session_id, spec, runner, period_s, therapist_id, recording_path)
+        session = Session(session_id, spec, runner, period_s, therapist_id, recording_path, simulated=bool(info.get("simulated")))
         with self._lock:
             if record.busy_session_id is not None:
                 raise SessionError(409, f"device {spec.device_id!r} is busy with session {record.busy_session_id}")
@@ -270,7 +271,13 @@ class SessionManager:
                 )
             )
             db.commit()
-        runner.start()
+        try:
+            runner.start()
+        except RuntimeError as exc:  # no session runs unrecorded
+            with self._lock:
+                self._devices.set_busy(spec.device_id, None)
+                self._sessions.pop(session_id, None)
+            raise SessionError(503, str(exc)) from exc
         # The worker process needs about a second to start and open Zenoh.
         if not runner.wait_running(WORKER_START_TIMEOUT_S):
             runner.request_stop("device sent no valid state")
@@ -346,6 +353,28 @@ class SessionManager:
     def list(self) -> list[Session]:
         with self._lock:
             return sorted(self._sessions.values(), key=lambda s: s.started_at, reverse=True)
+
+    def change_gains(self, *, session_id: str, gains: PneumaticGains) -> Session:
+        """Change a running session's gains, checked like those it started with.
+
+        Raises
+        ------
+        SessionError
+            404 unknown or not live, 409 not running, 422 outside the robust region.
+        """
+        session = self.get(session_id=session_id)
+        if session.runner.state.value != "running":
+            raise SessionError(409, f"session is {session.runner.state.value}, not running")
+        proposed = session.spec.model_copy(update={"gains": gains})
+        self._check_gains(proposed, simulated=session.simulated)
+        session.runner.change_gains(AdmittanceGains(gains.K_ad_N_per_m, gains.C_ad_N_s_per_m, gains.M_ad_kg))
+        session.spec = proposed
+        with self._db.session() as db:
+            row = db.get(SessionRecord, session.id)
+            if row is not None:
+                row.gains = gains.model_dump()
+                db.commit()
+        return session
 
     def stop(self, *, session_id: str, estop: bool = False) -> Session:
         """Stop (or e-stop) a live session and wait for its loop to end."""

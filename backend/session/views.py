@@ -20,7 +20,7 @@ from backend.auth.dependencies import client_ip, get_db, require_role, user_from
 from backend.patient.models import PatientAssignment
 from backend.patient.service import PatientNotFound, visible_patient
 from backend.session.models import SessionRecord
-from backend.session.schemas import SessionCreate, SessionRead
+from backend.session.schemas import PneumaticGains, SessionCreate, SessionRead
 from backend.session.service import SessionError, SessionManager, read_record, visible_session_record
 from backend.user.models import ROLES, User
 
@@ -91,6 +91,17 @@ def list_sessions(request: Request, state: str | None = None, db: DbSession = De
 @router.get("/{session_id}", response_model=SessionRead, responses={404: {}})
 def get_session(session_id: str, request: Request, db: DbSession = Depends(get_db), user: User = Depends(anyone)) -> SessionRead:
     return _read(request, _visible_record(db, user, session_id))
+
+
+@router.patch("/{session_id}/gains", response_model=SessionRead, responses={404: {}, 409: {}})
+async def change_gains(
+    session_id: str, gains: PneumaticGains, request: Request, db: DbSession = Depends(get_db), user: User = Depends(carers)
+) -> SessionRead:
+    """Change a running session's admittance gains; refused outside the robust stable region."""
+    row = _visible_record(db, user, session_id, treat=True)
+    session = await run_in_threadpool(_call, _manager(request).change_gains, session_id=session_id, gains=gains)
+    record(db, action="session.gains.update", actor=user, target_type="session", target_id=session_id, patient_id=row.patient_id, ip=client_ip(request))
+    return session.read()
 
 
 @router.post("/{session_id}/stop", response_model=SessionRead, responses={404: {}})

@@ -10,7 +10,12 @@ Zenoh session, and talks to the web process through
   closing means the other side died: the worker stops, the device's watchdog
   does the rest);
 * Zenoh: telemetry batches on ``rehab/<site>/sessions/<id>/telemetry``, which
-  the web process and any remote monitor subscribe to.
+  the web process and any remote monitor subscribe to, and events on
+  ``.../events``.
+
+The recording is a third process (:mod:`backend.recording.process`) that
+subscribes to the same Zenoh keys: writing MCAP holds the GIL for up to a
+millisecond per chunk, which a 1 kHz loop in the same process cannot afford.
 """
 
 from __future__ import annotations
@@ -18,7 +23,6 @@ from __future__ import annotations
 import gc
 import logging
 import multiprocessing
-import sys
 import threading
 import time
 from dataclasses import dataclass
@@ -26,14 +30,13 @@ from multiprocessing.connection import Connection
 
 import zenoh
 
-from backend.recording.writer import RecorderThread, SessionRecorder
+from backend.recording.process import RecorderProcess
 from backend.session.admittance import AdmittanceController, AdmittanceGains, InnerPdGains
 from backend.session.runner import SessionRunner, SessionState
 from backend.session.telemetry import TelemetryBuffer
 from backend.session.trajectory import Trajectory
 from hardware.plants.pneumatic_cylinder import CylinderGeometry
 from hardware.protocol import keys
-from hardware.protocol.schemas import COMMAND_SCHEMAS, STATE_SCHEMAS
 from hardware.protocol.frames import (
     EstopAction,
     EstopFrame,
@@ -80,21 +83,7 @@ def _worker_main(spec: WorkerSpec, conn: Connection) -> None:
     # Before Zenoh starts its threads, so that they inherit the real-time policy:
     # the frames cross those threads too.
     make_current_thread_realtime()
-    # The recorder thread holds the GIL for up to half a millisecond per chunk:
-    # let the loop thread take it back well within a 1 kHz period.
-    sys.setswitchinterval(0.0002)
     session = zenoh.open(make_config(mode="peer", connect=list(spec.zenoh_connect)))
-    recorder = RecorderThread(
-        SessionRecorder(
-            spec.recording_path,
-            session_id=spec.session_id,
-            device_id=spec.device_id,
-            device_kind=spec.device_info.get("kind", "pneumatic"),
-            state_channels=STATE_SCHEMAS["pneumatic"],
-            command_channels=COMMAND_SCHEMAS["pneumatic"],
-            metadata=spec.metadata,
-        )
-    )
     controller = AdmittanceController(spec.gains, spec.inner_pd, spec.period_s, x_c_limits_m=spec.x_c_limits_m)
     runner = SessionRunner(
         session=session,
@@ -108,7 +97,7 @@ def _worker_main(spec: WorkerSpec, conn: Connection) -> None:
         link_timeout_s=spec.link_timeout_s,
         command_window_fraction=spec.command_window_fraction,
         max_force_N=spec.max_force_N,
-        recorder=recorder,
+        events_key=keys.session_key(spec.site, spec.session_id, "events"),
     )
     telemetry_pub = session.declare_publisher(keys.session_key(spec.site, spec.session_id, "telemetry"))
     gc.collect()
@@ -122,7 +111,9 @@ def _worker_main(spec: WorkerSpec, conn: Connection) -> None:
                     request = conn.recv()
                 except EOFError:
                     request = {"type": "stop", "reason": "backend process gone"}
-                if request.get("type") == "estop":
+                if request.get("type") == "gains":
+                    runner.change_gains(AdmittanceGains(**request["gains"]))
+                elif request.get("type") == "estop":
                     runner.estop(request.get("reason", "e-stop pressed"))
                 elif request.get("type") == "stop":
                     runner.request_stop(request.get("reason", "stopped by user"))
@@ -143,7 +134,6 @@ def _worker_main(spec: WorkerSpec, conn: Connection) -> None:
     finally:
         runner.request_stop("worker exiting")
         runner.join(timeout=2.0)
-        recorder.stop()
         session.close()
         conn.close()
 
@@ -171,6 +161,24 @@ class SessionProcess:
         self._send_lock = threading.Lock()
 
     def start(self) -> None:
+        """Start the recorder process, then (once it listens) the worker.
+
+        Raises
+        ------
+        RuntimeError
+            If the recorder does not come up: no session runs unrecorded.
+        """
+        spec = self.spec
+        self.recorder = RecorderProcess(
+            path=spec.recording_path,
+            session_id=spec.session_id,
+            site=spec.site,
+            device_id=spec.device_id,
+            device_kind=spec.device_info.get("kind", "pneumatic"),
+            metadata=spec.metadata,
+            zenoh_connect=spec.zenoh_connect,
+        )
+        self.recorder.start()
         ctx = multiprocessing.get_context("spawn")  # no fork of a threaded server
         self._conn, child = ctx.Pipe()
         self._telemetry_sub = self.zenoh.declare_subscriber(
@@ -216,6 +224,7 @@ class SessionProcess:
             self._telemetry_sub.undeclare()
         except Exception:  # the Zenoh session may already be closed at shutdown
             pass
+        self.recorder.stop()  # after the worker: its last frames and events are in
         self._running.set()
         if self.on_finish is not None:
             self.on_finish(self)
@@ -230,6 +239,10 @@ class SessionProcess:
 
     def request_stop(self, reason: str = "stopped by user") -> None:
         self._send({"type": "stop", "reason": reason})
+
+    def change_gains(self, gains: AdmittanceGains) -> None:
+        g = {"K_ad_N_per_m": gains.K_ad_N_per_m, "C_ad_N_s_per_m": gains.C_ad_N_s_per_m, "M_ad_kg": gains.M_ad_kg}
+        self._send({"type": "gains", "gains": g})
 
     def estop(self, reason: str = "e-stop pressed") -> None:
         """Latch the device's e-stop from here at once (not via the worker), then stop."""

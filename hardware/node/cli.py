@@ -52,7 +52,11 @@ def run(args: argparse.Namespace) -> int:
     node.start()
     print(f"device {args.site}/{args.device_id} ({args.kind}) running, period {period_s * 1e3:.1f} ms", flush=True)
     done.wait()
-    node.stop()
+    # Closing Zenoh can wait for a router that is already gone: give the stop a
+    # bounded time, then leave anyway (the plant is in its safe state first).
+    stopper = threading.Thread(target=node.stop, daemon=True)
+    stopper.start()
+    stopper.join(timeout=3.0)
     return 0
 
 

@@ -140,7 +140,7 @@ class DeviceNode:
         self._command_event.set()
         if self._thread is not None:
             self._thread.join(timeout=2.0)
-        self.plant.write(None)
+        self.plant.write(None)  # safe state before anything that may block
         if self._session is not None:
             self._session.close()
             self._session = None

@@ -54,5 +54,12 @@ def test_rehab_run_lists_the_simulated_rig_within_10_s(site, tmp_path):
         process.wait(timeout=10)
     # The simulated device goes with it.
     time.sleep(0.5)
-    leftover = subprocess.run(["pgrep", "-f", f"--site {site}"], capture_output=True, text=True)
-    assert leftover.stdout.strip() == ""
+    deadline = time.monotonic() + 5.0
+    while True:
+        # "--" ends pgrep's options: the pattern itself starts with a dash.
+        leftover = subprocess.run(["pgrep", "-f", "--", f"--site {site}"], capture_output=True, text=True)
+        assert leftover.returncode in (0, 1), leftover.stderr
+        if leftover.stdout.strip() == "" or time.monotonic() > deadline:
+            break
+        time.sleep(0.2)
+    assert leftover.stdout.strip() == "", "the simulated device outlived `rehab run`"

@@ -133,3 +133,20 @@ def test_killing_the_backend_puts_the_device_in_its_safe_state(backend, start_de
     # the device's watchdog times 3 periods from the last command.
     delay_s = st.safe_state_since_monotonic - st.last_command_monotonic
     assert 0 < delay_s <= 3.1 * PERIOD_S, delay_s
+
+
+def test_live_gain_changes_are_checked_like_the_start(backend, start_device):
+    start_device()
+    s = start_session(backend, K_ad=15000.0, C_ad=15.0)
+    r = backend.client.patch(f"/api/sessions/{s['id']}/gains", json={"K_ad_N_per_m": 8000.0, "C_ad_N_s_per_m": 20.0, "M_ad_kg": 0.0})
+    assert r.status_code == 200 and r.json()["gains"]["K_ad_N_per_m"] == 8000.0
+    r = backend.client.patch(f"/api/sessions/{s['id']}/gains", json={"K_ad_N_per_m": 100.0, "C_ad_N_s_per_m": 15.0, "M_ad_kg": 0.0})
+    assert r.status_code == 422 and "Nearest stable gains" in r.json()["detail"][0]["msg"]
+    time.sleep(0.3)
+    read = backend.client.get(f"/api/sessions/{s['id']}").json()
+    assert read["state"] == "running" and read["gains"]["K_ad_N_per_m"] == 8000.0
+    backend.client.post(f"/api/sessions/{s['id']}/stop")
+    assert backend.client.patch(f"/api/sessions/{s['id']}/gains", json={"K_ad_N_per_m": 9000.0, "C_ad_N_s_per_m": 20.0}).status_code == 409
+    events = backend.client.get(f"/api/sessions/{s['id']}/recording/events").json()
+    changes = [e for e in events if e["kind"] == "gain_change"]
+    assert len(changes) == 1 and changes[0]["detail"]["K_ad_N_per_m"] == 8000.0

@@ -104,7 +104,8 @@ def test_recording_gives_back_the_published_frames_bit_for_bit_and_is_reviewable
     read = backend.client.get(f"/api/sessions/{s['id']}").json()
     assert read["recording"]["available"]
     summary = backend.client.get(f"/api/sessions/{s['id']}/recording/summary").json()
-    assert 2.5 < summary["duration_s"] < 4.0 and summary["lost_frames"] == 0 and summary["tracking_error_rms_mm"] < 5
+    # the recorder listens from just before the worker starts: a little more than the 3 s run
+    assert 2.5 < summary["duration_s"] < 6.0 and summary["lost_frames"] == 0 and summary["tracking_error_rms_mm"] < 5
     series = backend.client.get(f"/api/sessions/{s['id']}/recording/series", params={"channels": "x_m,x_c_m,u_c_N", "max_points": 100}).json()
     assert len(series["t_s"]) == 100 and series["channels"]["x_m"]["unit"] == "m"
     kinds = [e["kind"] for e in backend.client.get(f"/api/sessions/{s['id']}/recording/events").json()]

@@ -44,6 +44,7 @@ POLICY: dict[tuple[str, str], set[str] | None] = {
     ("GET", "/api/sessions"): ALL,
     ("GET", "/api/sessions/{session_id}"): ALL,
     ("POST", "/api/sessions/{session_id}/stop"): CARERS,
+    ("PATCH", "/api/sessions/{session_id}/gains"): CARERS,
     ("POST", "/api/sessions/{session_id}/estop"): ALL,
     ("GET", "/api/sessions/{session_id}/recording/series"): ALL,
     ("GET", "/api/sessions/{session_id}/recording/events"): ALL,

@@ -1,0 +1,139 @@
+"""A session's recorder in a process of its own, fed by Zenoh.
+
+It subscribes to what the session's loop sees on the wire (the device's state
+frames, the session's command frames, identified by the session's CRC-32 tag,
+and the session's events) and writes them with a :class:`RecorderThread`.  In
+its own process it shares no GIL with the 1 kHz loop, and it records the
+frames exactly as they were published.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import multiprocessing
+import threading
+import time
+import zlib
+from dataclasses import dataclass
+from multiprocessing.connection import Connection
+
+import zenoh
+
+from backend.recording.writer import RecorderThread, SessionRecorder
+from hardware.protocol import keys
+from hardware.protocol.frames import CommandFrame, FrameDecodeError, StateFrame, decode
+from hardware.protocol.schemas import COMMAND_SCHEMAS, STATE_SCHEMAS
+from hardware.zenoh_config import make_config
+
+__all__ = ["RecorderProcess"]
+
+log = logging.getLogger(__name__)
+
+START_TIMEOUT_S = 15.0
+# Zenoh needs a moment after declaring a subscriber before remote publishers route to it.
+SUBSCRIPTION_SETTLE_S = 0.3
+
+
+@dataclass(frozen=True)
+class _Spec:
+    path: str
+    session_id: str
+    site: str
+    device_id: str
+    device_kind: str
+    metadata: dict
+    zenoh_connect: tuple[str, ...]
+
+
+def _recorder_main(spec: _Spec, conn: Connection) -> None:
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s session-recorder %(levelname)s %(message)s")
+    session = zenoh.open(make_config(mode="peer", connect=list(spec.zenoh_connect)))
+    writer = RecorderThread(
+        SessionRecorder(
+            spec.path,
+            session_id=spec.session_id,
+            device_id=spec.device_id,
+            device_kind=spec.device_kind,
+            state_channels=STATE_SCHEMAS[spec.device_kind],
+            command_channels=COMMAND_SCHEMAS[spec.device_kind],
+            metadata=spec.metadata,
+            fsync=False,
+        )
+    )
+    tag = zlib.crc32(spec.session_id.encode())
+    undecodable = {"count": 0}
+
+    def on_frame(sample: zenoh.Sample) -> None:
+        raw = sample.payload.to_bytes()
+        try:
+            frame = decode(raw)
+        except FrameDecodeError:
+            undecodable["count"] += 1
+            return
+        if isinstance(frame, StateFrame):
+            writer.submit("state", frame, raw, time.time_ns())
+        elif isinstance(frame, CommandFrame) and frame.session_tag == tag:
+            writer.submit("command", frame, raw, time.time_ns())
+
+    def on_event(sample: zenoh.Sample) -> None:
+        try:
+            event = json.loads(sample.payload.to_bytes())
+            kind, t_ns = event.pop("kind"), int(event.pop("t_ns"))
+        except (ValueError, KeyError, TypeError):
+            undecodable["count"] += 1
+            return
+        writer.submit("event", kind, t_ns, **event)
+
+    device = lambda topic: keys.device_key(spec.site, spec.device_id, topic)  # noqa: E731
+    subscribers = [
+        session.declare_subscriber(device("state"), on_frame),
+        session.declare_subscriber(device("command"), on_frame),
+        session.declare_subscriber(keys.session_key(spec.site, spec.session_id, "events"), on_event),
+    ]
+    time.sleep(SUBSCRIPTION_SETTLE_S)
+    conn.send("ready")
+    try:
+        conn.recv()  # "stop", or EOFError when the web process is gone
+    except (EOFError, OSError):
+        pass
+    for subscriber in subscribers:
+        subscriber.undeclare()
+    writer.stop()
+    session.close()
+    log.info("recording closed (%d undecodable samples)", undecodable["count"])
+
+
+class RecorderProcess:
+    """Start, and later stop, the recorder of one session."""
+
+    def __init__(self, *, path: str, session_id: str, site: str, device_id: str, device_kind: str, metadata: dict, zenoh_connect):
+        self._spec = _Spec(path, session_id, site, device_id, device_kind, metadata, tuple(zenoh_connect))
+        self._lock = threading.Lock()
+        self._stopped = False
+
+    def start(self) -> None:
+        """Start it and wait until it listens (so the session's first frames are kept)."""
+        ctx = multiprocessing.get_context("spawn")
+        self._conn, child = ctx.Pipe()
+        self._process = ctx.Process(target=_recorder_main, args=(self._spec, child), name="session-recorder", daemon=True)
+        self._process.start()
+        child.close()
+        if not self._conn.poll(START_TIMEOUT_S) or self._conn.recv() != "ready":
+            self._process.kill()
+            raise RuntimeError("the session recorder did not start")
+
+    def stop(self, timeout_s: float = 15.0) -> None:
+        """Let the last frames arrive, then close the file (idempotent)."""
+        with self._lock:
+            if self._stopped:
+                return
+            self._stopped = True
+        time.sleep(0.1)
+        try:
+            self._conn.send("stop")
+        except (BrokenPipeError, OSError):
+            pass
+        self._process.join(timeout_s)
+        if self._process.is_alive():
+            self._process.kill()
