@@ -2,12 +2,11 @@ import { useCallback, useEffect, useMemo, useRef, useState } from 'react';
 import { Link, useParams } from 'react-router-dom';
 import { api, errorMessage } from '../api/client';
 import { openSessionStream, type StreamStatus } from '../api/stream';
-import { REJECT_REASONS, type DeviceKind, type SessionRead } from '../api/types';
+import { REJECT_REASONS, type SessionRead } from '../api/types';
 import { Button } from '../components/Button';
 import { Alert, Card } from '../components/Card';
 import { LiveChart } from '../components/LiveChart';
 import { PatientLink } from '../components/records/PatientLink';
-import { LiveGainsCard } from '../components/stability/LiveGainsCard';
 import { SessionStateBadge, StatusBadge, type Tone } from '../components/StatusBadge';
 import { parseInstant } from '../lib/format';
 import { RollingSampleBuffer } from '../lib/sampleBuffer';
@@ -199,20 +198,6 @@ export function LiveSessionPage() {
     };
   }, [id, buffer, acceptSession, connectNonce]);
 
-  // Gains can be changed on pneumatic rigs only; shown unless the device is known to be another kind.
-  const deviceId = session?.device_id;
-  const [deviceKind, setDeviceKind] = useState<DeviceKind | null>(null);
-  useEffect(() => {
-    setDeviceKind(null);
-    if (!deviceId || !mayStop) return;
-    const ctrl = new AbortController();
-    api
-      .listDevices(ctrl.signal)
-      .then((list) => setDeviceKind(list.find((d) => d.id === deviceId)?.kind ?? null))
-      .catch(() => undefined);
-    return () => ctrl.abort();
-  }, [deviceId, mayStop]);
-
   const running = session?.state === 'running';
   const frozen = (session !== null && !running) || stream.status === 'closed';
   const streamBadge = STREAM_LABEL[stream.status];
@@ -304,9 +289,6 @@ export function LiveSessionPage() {
           </Card>
           <Counters session={session} />
         </div>
-      )}
-      {session && running && mayStop && (deviceKind === null || deviceKind === 'pneumatic') && (
-        <LiveGainsCard key={session.id} session={session} onApplied={acceptSession} />
       )}
     </>
   );
