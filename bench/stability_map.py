@@ -23,16 +23,10 @@ import statistics
 import time
 from pathlib import Path
 
-import control as ct
 import numpy as np
 
-from backend.stability.admittance_loop import (
-    RigParameters,
-    admittance_coefficients,
-    continuous_state_space,
-    controller_coefficients,
-    spectral_radius_grid,
-)
+from backend.stability.admittance_loop import spectral_radius_grid
+from backend.stability.reference import control_loop_spectral_radius
 from backend.stability.regions import rig_parameters, spectral_radius_map
 
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -44,21 +38,6 @@ REPEATS = 15
 FULL_LOOP_BUDGET_S = 60.0
 TARGET_MAP_S = 0.050
 TARGET_RATIO = 1000.0
-
-
-def control_loop_spectral_radius(p: RigParameters, K_ad: float, C_ad: float) -> float:
-    """Spectral radius of eqs. 31-32 assembled with python-control (one point)."""
-    A, B, C = continuous_state_space(p)
-    T = p.period_s
-    plant = ct.sample_system(ct.ss(A, B, C, np.zeros((2, 1))), T, method="zoh")  # u_c -> [x, F]
-    bc1, bc2 = controller_coefficients(p)
-    g1 = ct.tf([bc1, bc2], [1.0, 0.0], T)
-    a0, a1, a2 = (float(v) for v in admittance_coefficients(K_ad, C_ad, p.M_ad_kg, T))
-    g_ad = ct.tf([1.0, 0.0, 0.0], [a0, a1, a2], T)
-    error = ct.ss([], [], [], [[1.0, 1.0]], T) * ct.append(ct.ss([], [], [], [[-1.0]], T), ct.tf2ss(g_ad))
-    controller = ct.tf2ss(g1) * error + ct.ss([], [], [], [[p.actuator_stiffness_N_per_m, 0.0]], T)
-    loop = ct.feedback(plant, controller, sign=+1)
-    return float(np.max(np.abs(ct.poles(loop))))
 
 
 def _times(fn, repeats: int) -> list[float]:

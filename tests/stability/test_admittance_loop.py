@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import control as ct
 import numpy as np
 import pytest
 
@@ -20,6 +19,7 @@ from backend.stability.admittance_loop import (
     stability_boundaries,
 )
 from backend.stability.calibrate_seed_002 import table2_effects
+from backend.stability.reference import control_loop_spectral_radius
 from hardware.profiles import load_rig_profile
 
 PROFILE = load_rig_profile("seed-002")
@@ -45,22 +45,6 @@ def random_rigs(n: int, seed: int) -> list[RigParameters]:
         )
         for i in range(n)
     ]
-
-
-def control_loop_spectral_radius(p: RigParameters, K_ad: float, C_ad: float) -> float:
-    """Closed loop of eqs. 31-32 assembled with python-control, independently of Delta(z)."""
-    A, B, C = continuous_state_space(p)
-    T = p.period_s
-    plant = ct.sample_system(ct.ss(A, B, C, np.zeros((2, 1))), T, method="zoh")  # u_c -> [x, F]
-    bc1, bc2 = controller_coefficients(p)
-    g1 = ct.tf([bc1, bc2], [1.0, 0.0], T)
-    a0, a1, a2 = (float(v) for v in admittance_coefficients(K_ad, C_ad, p.M_ad_kg, T))
-    g_ad = ct.tf([1.0, 0.0, 0.0], [a0, a1, a2], T)
-    # e = x_d + G_ad F - x with x_d = 0; u_c = k x + G1 e  (eq. 31)
-    error = ct.ss([], [], [], [[1.0, 1.0]], T) * ct.append(ct.ss([], [], [], [[-1.0]], T), ct.tf2ss(g_ad))
-    controller = ct.tf2ss(g1) * error + ct.ss([], [], [], [[p.actuator_stiffness_N_per_m, 0.0]], T)
-    loop = ct.feedback(plant, controller, sign=+1)
-    return float(np.max(np.abs(ct.poles(loop))))
 
 
 # --- shipped calibration -------------------------------------------------------
