@@ -30,11 +30,9 @@ RESULTS = ROOT / "bench" / "results"
 
 
 def _free_port() -> int:
-    import socket
+    from tests.conftest import free_port  # never the same port twice in one run
 
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+    return free_port()
 
 
 BENCH_PASSWORD = "bench-password-0"

@@ -29,10 +29,19 @@ from hardware.zenoh_config import make_config
 ROOT = Path(__file__).resolve().parent.parent
 
 
+_GIVEN_PORTS: set[int] = set()
+
+
 def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+    """A free loopback port, never one already handed out in this run: the OS may
+    give a just-closed port again, and two servers of one test would then clash."""
+    while True:
+        with socket.socket() as s:
+            s.bind(("127.0.0.1", 0))
+            port = s.getsockname()[1]
+        if port not in _GIVEN_PORTS:
+            _GIVEN_PORTS.add(port)
+            return port
 
 
 PASSWORD = "correct-horse-battery"
