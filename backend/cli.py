@@ -13,7 +13,8 @@ import subprocess
 import sys
 import time
 
-from backend.stability import cli as stability_cli
+import importlib
+
 from hardware.node import cli as device_cli
 
 __all__ = ["main"]
@@ -21,6 +22,13 @@ __all__ = ["main"]
 # The rigs `rehab run` simulates (the knee exoskeleton and the cable robot join
 # when their simulators exist).
 SIMULATED_DEVICES = (("pneumatic", "rig-1"),)
+
+
+# Analysis commands: (name, module, help). Each module has ``add_arguments(parser)``
+# and ``run(args) -> int``, and also runs alone as ``python -m <module>``.
+DOMAIN_COMMANDS = (
+    ("stability", "backend.stability.cli", "stability regions of admittance gains (seed 002)"),
+)
 
 
 def _serve(args: argparse.Namespace) -> int:
@@ -154,7 +162,10 @@ def main(argv: list[str] | None = None) -> int:
         p.add_argument("--host", default="127.0.0.1")
         p.add_argument("--port", type=int, default=8000)
     device_cli.add_arguments(sub.add_parser("device", help="run one simulated device node"))
-    stability_cli.add_arguments(sub.add_parser("stability", help="stability regions of admittance gains (seed 002)"))
+    domain_modules = {}
+    for name, module_name, help_text in DOMAIN_COMMANDS:
+        domain_modules[name] = importlib.import_module(module_name)
+        domain_modules[name].add_arguments(sub.add_parser(name, help=help_text))
     users = sub.add_parser("users", help="manage users").add_subparsers(dest="users_command", required=True)
     create = users.add_parser("create", help="create a user (e.g. the first admin)")
     create.add_argument("--username", required=True)
@@ -165,8 +176,8 @@ def main(argv: list[str] | None = None) -> int:
     database.add_argument("action", choices=["upgrade", "downgrade"])
     database.add_argument("revision", nargs="?", default=None)
     args = parser.parse_args(argv)
-    if args.command == "stability":
-        return stability_cli.run(args)
+    if args.command in domain_modules:
+        return domain_modules[args.command].run(args)
     if args.command == "users":
         return _users(args)
     if args.command == "db":

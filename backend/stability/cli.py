@@ -1,14 +1,7 @@
 """``rehab stability ...``: stability boundaries, maps, gain checks and sensitivities.
 
-A contract other checks use. ``backend/cli.py`` wires it as::
-
-    from backend.stability import cli as stability_cli
-    stability_cli.add_arguments(sub.add_parser("stability", help="stability regions of admittance gains"))
-    ...
-    if args.command == "stability":
-        return stability_cli.run(args)
-
-and it also runs on its own: ``python -m backend.stability.cli boundaries --rig seed-002 --cad 15 --json``.
+A contract other checks use. ``backend/cli.py`` wires it through
+``DOMAIN_COMMANDS`` (``add_arguments`` and ``run``), and it also runs on its own: ``python -m backend.stability.cli boundaries --rig seed-002 --cad 15 --json``.
 
 Commands (all values SI; ``--set NAME=VALUE`` with NAME one of
 ``m c k tau Kp Kd mf cf kf T Mad``, ``k`` overriding the stiffness that is
