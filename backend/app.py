@@ -12,6 +12,7 @@ import time
 from contextlib import asynccontextmanager
 from pathlib import Path
 
+import anyio
 import zenoh
 from fastapi import FastAPI, HTTPException, Request
 from fastapi.exception_handlers import http_exception_handler
@@ -51,6 +52,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         settings.data_dir.mkdir(parents=True, exist_ok=True)
         settings.recordings_dir.mkdir(parents=True, exist_ok=True)
         upgrade(settings.effective_database_url)  # the schema is Alembic's: bring it to head
+        # Few worker threads for the sync routes: with anyio's default 40, under
+        # load they fought over the GIL and served fewer requests than one thread.
+        anyio.to_thread.current_default_thread_limiter().total_tokens = settings.worker_threads
         db = Database(settings.effective_database_url)
         config = make_config(
             mode=settings.zenoh_mode,
@@ -88,7 +92,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             session.close()
             db.dispose()
 
-    app = FastAPI(title="Rehab console", version="0.1.0", lifespan=lifespan)
+    telemetry = None if settings.opentelemetry else {"tracing": False, "metrics": False, "logs": False, "operation_spans": False}
+    app = FastAPI(title="Rehab console", version="0.1.0", lifespan=lifespan, telemetry=telemetry)
     for router in (auth_router, user_router, patient_router, audit_router, device_router, session_router, recording_router):
         app.include_router(router)
     app.include_router(stability_router)

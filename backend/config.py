@@ -39,6 +39,12 @@ class Settings:
     cookie_secure: bool = False
     # An engineer's switch: simulated rigs accept gains outside the stable region.
     allow_unstable_on_simulators: bool = False
+    # FastAPI's OpenTelemetry spans and metrics: off unless a clinic collects them
+    # (they cost about a tenth of a request's time even with no exporter).
+    opentelemetry: bool = False
+    # Threads serving the synchronous routes (database work). More than a few only
+    # adds GIL contention; raise it for a PostgreSQL server far away.
+    worker_threads: int = 8
     inactivity_timeout_s: float = 30 * 60
     absolute_lifetime_s: float = 12 * 3600
     # A device whose state frames stop for this long faults its session.
@@ -80,6 +86,10 @@ class Settings:
             values["database_url"] = env["REHAB_DATABASE_URL"]
         if "REHAB_COOKIE_SECURE" in env:
             values["cookie_secure"] = env["REHAB_COOKIE_SECURE"].lower() in ("1", "true", "yes")
+        if "REHAB_WORKER_THREADS" in env:
+            values["worker_threads"] = int(env["REHAB_WORKER_THREADS"])
+        if "REHAB_OPENTELEMETRY" in env:
+            values["opentelemetry"] = env["REHAB_OPENTELEMETRY"] == "1"
         if "REHAB_ALLOW_UNSTABLE_GAINS_ON_SIMULATORS" in env:
             values["allow_unstable_on_simulators"] = env["REHAB_ALLOW_UNSTABLE_GAINS_ON_SIMULATORS"] == "1"
         for name in ("inactivity_timeout_s", "absolute_lifetime_s"):

@@ -34,8 +34,15 @@ class _Connection:
     def __init__(self, host: str, port: int, cookie: str):
         self.host, self.port, self.cookie = host, port, cookie
         self.reader = self.writer = None
+        self.last_used = 0.0
 
     async def get(self, path: str) -> int:
+        # uvicorn closes keep-alive connections idle for 5 s; a browser would open a
+        # new one, and so does this client (before, not after, sending).
+        if self.writer is not None and time.monotonic() - self.last_used > 4.0:
+            self.writer.close()
+            self.writer = None
+        self.last_used = time.monotonic()
         if self.writer is None:
             self.reader, self.writer = await asyncio.open_connection(self.host, self.port)
         self.writer.write(

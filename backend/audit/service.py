@@ -3,6 +3,7 @@ the values of personal data, passwords or tokens: only ids and action names."""
 
 from __future__ import annotations
 
+from sqlalchemy import insert
 from sqlalchemy.orm import Session
 
 from backend.audit.models import AuditEntry
@@ -37,6 +38,9 @@ ACTIONS = (
 )
 
 
+_INSERT = insert(AuditEntry)
+
+
 def record(
     db: Session,
     *,
@@ -49,11 +53,14 @@ def record(
     ip: str = "",
     outcome: str = "ok",
     commit: bool = True,
-) -> AuditEntry:
-    """Append one entry (and commit, unless the caller commits it with its change)."""
+) -> None:
+    """Append one entry (and commit, unless the caller commits it with its change).
+
+    A Core INSERT, not an ORM object: this runs on every read of a record, and the
+    unit of work's flush cost more than the statement itself."""
     if action not in ACTIONS:
         raise ValueError(f"unknown audit action {action!r}")
-    entry = AuditEntry(
+    values = dict(
         at=utcnow(),
         actor_id=getattr(actor, "id", None),
         actor_username=actor_username if actor_username is not None else getattr(actor, "username", ""),
@@ -65,7 +72,6 @@ def record(
         ip=ip[:64],
         outcome=outcome,
     )
-    db.add(entry)
+    db.execute(_INSERT, values)
     if commit:
         db.commit()
-    return entry

@@ -7,7 +7,7 @@ Authorization is declared on each route::
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import AsyncIterator
 
 from fastapi import Depends, HTTPException, Request, WebSocket
 from sqlalchemy.orm import Session
@@ -21,9 +21,15 @@ COOKIE_NAME = "rehab_session"
 BACKGROUND_HEADER = "x-rehab-background"
 
 
-def get_db(request: Request) -> Iterator[Session]:
-    with request.app.state.db.session() as db:
+async def get_db(request: Request) -> AsyncIterator[Session]:
+    # async: creating a Session does no I/O (it connects on first use, in the
+    # route's worker thread), and closing one hands its idle connection back to the
+    # pool without waiting; a sync generator would cost two thread-pool hops a request.
+    db = request.app.state.db.session()
+    try:
         yield db
+    finally:
+        db.close()
 
 
 def client_ip(request: Request) -> str:
@@ -52,7 +58,7 @@ def current_user(request: Request, db: Session = Depends(get_db)) -> User:
 def require_role(*roles: str):
     """A dependency that lets only users with one of ``roles`` through (403 otherwise)."""
 
-    def check(user: User = Depends(current_user)) -> User:
+    async def check(user: User = Depends(current_user)) -> User:  # no I/O: no thread hop
         if user.role not in roles:
             raise HTTPException(403, f"this needs the role {' or '.join(roles)}")
         return user

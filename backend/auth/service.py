@@ -8,7 +8,7 @@ import secrets
 from dataclasses import dataclass
 from datetime import timedelta
 
-from sqlalchemy import func, or_, select
+from sqlalchemy import bindparam, func, or_, select
 from sqlalchemy.orm import Session
 
 from backend.auth.models import AuthSession, LoginFailure
@@ -73,6 +73,12 @@ def login(db: Session, *, username: str, password: str, ip: str, policy: AuthPol
     return user, token
 
 
+# Built once: it runs on every request.
+_LOOKUP = (
+    select(AuthSession, User).join(User, User.id == AuthSession.user_id).where(AuthSession.token_sha256 == bindparam("token_sha256"))
+)
+
+
 def lookup(db: Session, *, token: str, policy: AuthPolicy, activity: bool = True) -> tuple[User, AuthSession] | None:
     """The user of a live session token, or None if unknown, revoked or expired.
 
@@ -80,9 +86,7 @@ def lookup(db: Session, *, token: str, policy: AuthPolicy, activity: bool = True
     counting as use, so an open tab alone never keeps a login alive.
     """
     # One query for both rows: this runs on every request.
-    row = db.execute(
-        select(AuthSession, User).join(User, User.id == AuthSession.user_id).where(AuthSession.token_sha256 == token_sha256(token))
-    ).first()
+    row = db.execute(_LOOKUP, {"token_sha256": token_sha256(token)}).first()
     if row is None:
         return None
     auth, user = row

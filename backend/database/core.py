@@ -52,7 +52,11 @@ def make_engine(url: str) -> Engine:
         engine = create_engine(url, connect_args={"check_same_thread": False}, **_POOL)
         event.listen(engine, "connect", _sqlite_pragmas)
         return engine
-    return create_engine(url, pool_pre_ping=True, **_POOL)
+    # No pool_pre_ping: its extra round trip on every checkout was a fifth of a
+    # request's time. A connection the server dropped fails one request; SQLAlchemy
+    # then discards the whole pool, and pool_recycle retires idle connections before
+    # a firewall or the server's idle timeout cuts them.
+    return create_engine(url, pool_recycle=600, **_POOL)
 
 
 def alembic_config(url: str) -> Config:

@@ -7,8 +7,10 @@ them.  Anyone else gets "not found", so ids do not reveal who exists.
 
 from __future__ import annotations
 
-from sqlalchemy import delete, or_, select
-from sqlalchemy.orm import Session
+import functools
+
+from sqlalchemy import and_, bindparam, delete, exists, select
+from sqlalchemy.orm import Session, aliased
 
 from backend.audit.models import AuditEntry
 from backend.patient.anthropometrics import SOURCE, estimate_segments
@@ -27,7 +29,7 @@ from backend.timeutil import as_utc
 from backend.user.models import User
 
 __all__ = ["PatientNotFound", "AssignmentError", "visible_patient", "list_patients", "create_patient",
-           "update_patient", "set_assignments", "read_model", "summary_models", "timeline"]
+           "update_patient", "set_assignments", "read_model", "timeline"]
 
 
 class PatientNotFound(Exception):
@@ -38,18 +40,32 @@ class AssignmentError(ValueError):
     pass
 
 
+_ASSIGNMENTS = (
+    select(PatientAssignment.patient_id, PatientAssignment.kind, PatientAssignment.user_id)
+    .where(PatientAssignment.patient_id.in_(bindparam("ids", expanding=True)))
+    .order_by(PatientAssignment.user_id)
+)
+
+
 def _assignments(db: Session, patient_ids: list[int]) -> dict[int, dict[str, list[int]]]:
     """``{patient_id: {"therapist": [...], "viewer": [...]}}`` in one query (no N+1)."""
     found: dict[int, dict[str, list[int]]] = {pid: {"therapist": [], "viewer": []} for pid in patient_ids}
     if patient_ids:
-        rows = db.execute(
-            select(PatientAssignment.patient_id, PatientAssignment.kind, PatientAssignment.user_id)
-            .where(PatientAssignment.patient_id.in_(patient_ids))
-            .order_by(PatientAssignment.user_id)
-        )
+        rows = db.execute(_ASSIGNMENTS, {"ids": patient_ids})
         for patient_id, kind, user_id in rows:
             found[patient_id][kind].append(user_id)
     return found
+
+
+# One statement for "exists and is assigned to this user in this role".
+_VISIBLE = select(Patient).where(
+    Patient.id == bindparam("patient_id"),
+    exists().where(
+        PatientAssignment.patient_id == Patient.id,
+        PatientAssignment.user_id == bindparam("user_id"),
+        PatientAssignment.kind == bindparam("kind"),
+    ),
+)
 
 
 def visible_patient(db: Session, *, user: User, patient_id: int, treat: bool = False) -> Patient:
@@ -60,32 +76,60 @@ def visible_patient(db: Session, *, user: User, patient_id: int, treat: bool = F
     PatientNotFound
         If it does not exist or ``user`` may not see (or treat) it.
     """
-    patient = db.get(Patient, patient_id)
+    if user.role == "admin":
+        patient = db.get(Patient, patient_id)
+    elif user.role in ("therapist", "viewer"):
+        kind = "therapist" if (treat or user.role == "therapist") else "viewer"
+        patient = db.scalar(_VISIBLE, {"patient_id": patient_id, "user_id": user.id, "kind": kind})
+    else:
+        patient = None
     if patient is None:
         raise PatientNotFound(patient_id)
-    if user.role == "admin":
-        return patient
-    kind = "therapist" if (treat or user.role == "therapist") else "viewer"
-    assigned = db.scalar(
-        select(PatientAssignment.id).where(
-            PatientAssignment.patient_id == patient_id, PatientAssignment.user_id == user.id, PatientAssignment.kind == kind
+    return patient
+
+
+@functools.cache
+def _list_statement(restricted: bool, search: bool):
+    """The list query, built once per shape (building it cost more than running it)."""
+    page = select(Patient.id)
+    if restricted:
+        page = page.join(PatientAssignment, PatientAssignment.patient_id == Patient.id).where(
+            PatientAssignment.user_id == bindparam("user_id"), PatientAssignment.kind == bindparam("kind")
         )
+    if search:
+        page = page.where(Patient.name.ilike(bindparam("pattern")))
+    page = page.order_by(Patient.name, Patient.id).limit(bindparam("limit")).subquery()
+    therapist = aliased(PatientAssignment, name="therapist")
+    return (
+        select(Patient.id, Patient.name, Patient.birth_date, Patient.sex, Patient.updated_at, therapist.user_id)
+        .join(page, page.c.id == Patient.id)
+        .outerjoin(therapist, and_(therapist.patient_id == Patient.id, therapist.kind == "therapist"))
+        .order_by(Patient.name, Patient.id, therapist.user_id)
     )
-    if assigned is not None and user.role in ("therapist", "viewer"):
-        return patient
-    raise PatientNotFound(patient_id)
 
 
-def list_patients(db: Session, *, user: User, query: str | None = None, limit: int = 200) -> list[Patient]:
-    statement = select(Patient)
-    if user.role != "admin":
-        kind = "therapist" if user.role == "therapist" else "viewer"
-        statement = statement.join(PatientAssignment, PatientAssignment.patient_id == Patient.id).where(
-            PatientAssignment.user_id == user.id, PatientAssignment.kind == kind
-        )
+def list_patients(db: Session, *, user: User, query: str | None = None, limit: int = 200) -> list[PatientSummary]:
+    """Summaries of the patients ``user`` may see, by name, in one statement.
+
+    Columns, not ORM objects, and the therapists joined in rather than fetched
+    with a second query: this is the busiest route, and loading whole rows (with
+    their JSON columns) cost most of its time.
+    """
+    restricted = user.role != "admin"
+    params: dict = {"limit": limit}
+    if restricted:
+        params.update(user_id=user.id, kind="therapist" if user.role == "therapist" else "viewer")
     if query:
-        statement = statement.where(or_(Patient.name.ilike(f"%{query}%")))
-    return list(db.scalars(statement.order_by(Patient.name).limit(limit)))
+        params["pattern"] = f"%{query}%"
+    rows = db.execute(_list_statement(restricted, bool(query)), params)
+    found: dict[int, dict] = {}
+    for patient_id, name, birth_date, sex, updated_at, therapist_id in rows:
+        item = found.get(patient_id)
+        if item is None:
+            item = found[patient_id] = dict(id=patient_id, name=name, birth_date=birth_date, sex=sex, therapist_ids=[], updated_at=updated_at)
+        if therapist_id is not None:
+            item["therapist_ids"].append(therapist_id)
+    return [PatientSummary(**item) for item in found.values()]
 
 
 def create_patient(db: Session, *, user: User, spec: PatientCreate) -> Patient:
@@ -130,21 +174,6 @@ def set_assignments(db: Session, *, patient: Patient, spec: Assignments) -> None
     for uid in sorted(set(spec.viewer_ids)):
         db.add(PatientAssignment(patient_id=patient.id, user_id=uid, kind="viewer"))
     db.flush()
-
-
-def summary_models(db: Session, patients: list[Patient]) -> list[PatientSummary]:
-    assigned = _assignments(db, [p.id for p in patients])
-    return [
-        PatientSummary(
-            id=p.id,
-            name=p.name,
-            birth_date=p.birth_date,
-            sex=p.sex,
-            therapist_ids=assigned[p.id]["therapist"],
-            updated_at=p.updated_at,
-        )
-        for p in patients
-    ]
 
 
 def read_model(db: Session, patient: Patient) -> PatientRead:

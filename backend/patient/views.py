@@ -26,7 +26,6 @@ from backend.patient.service import (
     list_patients,
     read_model,
     set_assignments,
-    summary_models,
     timeline,
     update_patient,
     visible_patient,
@@ -48,9 +47,9 @@ def _patient(db: Session, user: User, patient_id: int, *, treat: bool = False) -
 
 @router.get("", response_model=list[PatientSummary])
 def list_route(request: Request, q: str | None = Query(default=None, max_length=100), db: Session = Depends(get_db), user: User = Depends(anyone)):
-    patients = list_patients(db, user=user, query=q)
+    summaries = list_patients(db, user=user, query=q)
     record(db, action="patient.list", actor=user, target_type="patient", ip=client_ip(request))
-    return summary_models(db, patients)
+    return summaries
 
 
 @router.post("", status_code=201, response_model=PatientRead)
@@ -63,8 +62,9 @@ def create_route(spec: PatientCreate, request: Request, db: Session = Depends(ge
 @router.get("/{patient_id}", response_model=PatientRead, responses={404: {}})
 def read_route(patient_id: PathId, request: Request, db: Session = Depends(get_db), user: User = Depends(anyone)):
     patient = _patient(db, user, patient_id)
+    found = read_model(db, patient)  # before the audit entry's commit: one transaction
     record(db, action="patient.read", actor=user, target_type="patient", target_id=patient.id, patient_id=patient.id, ip=client_ip(request))
-    return read_model(db, patient)
+    return found
 
 
 @router.patch("/{patient_id}", response_model=PatientRead, responses={404: {}})
