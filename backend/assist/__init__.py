@@ -1,0 +1,1 @@
+"""Fuzzy output-feedback assistance for the SEA knee exoskeleton (seed 000)."""

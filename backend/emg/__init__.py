@@ -1,0 +1,1 @@
+"""Surface EMG processing: filters, envelopes, summaries and comparisons (seed 000)."""
