@@ -108,10 +108,12 @@ class EmgGenerator:
         if not np.all(np.isfinite(a)) or np.any(a < 0):
             raise ValueError("activation must be finite and >= 0")
         n = a.shape[1]
-        white = self._rng.standard_normal((3, n))
+        # Drawn sample-major, so any split into blocks gives the same stream.
+        draws = self._rng.standard_normal((n, 6)).T
+        white, noise = draws[:3], draws[3:]
         carrier, self._zi = signal.sosfilt(self._sos, white, axis=1, zi=self._zi)
         out = a * (np.asarray(c.amplitude_mV)[:, None] * self._carrier_gain) * carrier
-        out += c.noise_mV * self._rng.standard_normal((3, n))
+        out += c.noise_mV * noise
         if c.mains_hz:
             t = (self.n_samples + np.arange(n)) / c.fs_hz
             arg = 2 * math.pi * c.mains_hz * t[None, :] + self._phase[:, None]
