@@ -23,6 +23,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 from backend.audit.views import router as audit_router
 from backend.auth.service import AuthPolicy
 from backend.auth.views import router as auth_router
+from backend.compute import ComputePool
 from backend.config import Settings
 from backend.database.core import Database, upgrade
 from backend.patient.views import router as patient_router
@@ -84,11 +85,14 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.state.zenoh = session
         app.state.devices = devices
         app.state.sessions = sessions
+        app.state.compute = ComputePool(workers=settings.compute_workers)
+        app.state.compute.start()
         log.info("backend up: site %s, zenoh %s %s", settings.site, settings.zenoh_mode, settings.zenoh_listen)
         try:
             yield
         finally:
             sessions.stop_all()
+            app.state.compute.close()
             session.close()
             db.dispose()
 

@@ -45,6 +45,8 @@ class Settings:
     # Threads serving the synchronous routes (database work). More than a few only
     # adds GIL contention; raise it for a PostgreSQL server far away.
     worker_threads: int = 8
+    # Processes for analyses (stability maps, fits, designs), off the web process.
+    compute_workers: int = 1
     inactivity_timeout_s: float = 30 * 60
     absolute_lifetime_s: float = 12 * 3600
     # A device whose state frames stop for this long faults its session.
@@ -86,6 +88,8 @@ class Settings:
             values["database_url"] = env["REHAB_DATABASE_URL"]
         if "REHAB_COOKIE_SECURE" in env:
             values["cookie_secure"] = env["REHAB_COOKIE_SECURE"].lower() in ("1", "true", "yes")
+        if "REHAB_COMPUTE_WORKERS" in env:
+            values["compute_workers"] = int(env["REHAB_COMPUTE_WORKERS"])
         if "REHAB_WORKER_THREADS" in env:
             values["worker_threads"] = int(env["REHAB_WORKER_THREADS"])
         if "REHAB_OPENTELEMETRY" in env:

@@ -25,11 +25,12 @@ import json
 from typing import Any
 
 import numpy as np
-from fastapi import APIRouter, Depends, HTTPException
+from fastapi import APIRouter, Depends, HTTPException, Request
 from fastapi.responses import Response
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from backend.auth.dependencies import require_role
+from backend.compute import ComputePool, ComputeUnavailable
 from backend.stability.admittance_loop import RigParameters, _stacked_roots
 from backend.stability.enforcement import check_gains
 from backend.stability.regions import (
@@ -192,23 +193,40 @@ class RootLocusRequest(_RigRequest):
         return self
 
 
-def _json(payload: dict[str, Any]) -> Response:
+def _json(payload: dict[str, Any]) -> str:
     # json.dumps of plain lists is several times faster than FastAPI's
-    # jsonable_encoder walk over 10^5 floats.
-    return Response(json.dumps(payload, allow_nan=False), media_type="application/json")
+    # jsonable_encoder walk over 10^5 floats (and it runs in the worker).
+    return json.dumps(payload, allow_nan=False)
+
+
+class _JobError(Exception):
+    """An HTTP error raised in a compute worker (``args``: status, message; picklable)."""
+
+
+async def _run(request: Request, job, req) -> Any:
+    """``job(req)`` in the compute pool (off the web process: it streams live data)."""
+    pool = getattr(request.app.state, "compute", None)
+    if pool is None:  # an app without the lifespan's pool (e.g. a test app)
+        pool = request.app.state.compute = ComputePool()
+    try:
+        return await pool.run(job, req)
+    except _JobError as exc:
+        raise HTTPException(exc.args[0], exc.args[1]) from None
+    except ComputeUnavailable as exc:
+        raise HTTPException(503, str(exc)) from None
 
 
 def _params(req: _RigRequest) -> tuple[RigParameters, dict[str, Any]]:
     try:
         profile = load_rig_profile(req.rig)
     except ValueError as exc:
-        raise HTTPException(422, str(exc)) from None
+        raise _JobError(422, str(exc)) from None
     except FileNotFoundError as exc:
-        raise HTTPException(404, str(exc)) from None
+        raise _JobError(404, str(exc)) from None
     try:
         return rig_parameters(profile, req.overrides.given()), profile
     except ValueError as exc:
-        raise HTTPException(422, str(exc)) from None
+        raise _JobError(422, str(exc)) from None
 
 
 def _leg(leg: Leg | None) -> dict[str, float] | None:
@@ -222,7 +240,7 @@ def list_rigs() -> dict[str, list[str]]:
 
 
 @router.post("/map")
-def stability_map(req: MapRequest) -> Response:
+async def stability_map(req: MapRequest, request: Request) -> Response:
     """Spectral radius grid, boundary curves per C_ad row and the robust stable mask.
 
     ``spectral_radius[i][j]`` is at ``cad[i]``, ``kad[j]``; so is
@@ -230,6 +248,10 @@ def stability_map(req: MapRequest) -> Response:
     stroke stiffness and leg corner). ``boundaries[i]`` lists the K_ad
     crossings of the unit circle at ``cad[i]`` for the nominal parameters.
     """
+    return Response(await _run(request, _map_job, req), media_type="application/json")
+
+
+def _map_job(req: MapRequest) -> str:
     params, _ = _params(req)
     kad = np.geomspace(req.kad.lo, req.kad.hi, req.kad.n)
     cad = np.linspace(req.cad.lo, req.cad.hi, req.cad.n)
@@ -246,7 +268,7 @@ def stability_map(req: MapRequest) -> Response:
         )
         robust = robust_stable_mask(sets, kad[None, :], cad[:, None], max_spectral_radius=req.max_spectral_radius)
     except ValueError as exc:
-        raise HTTPException(422, str(exc)) from None
+        raise _JobError(422, str(exc)) from None
     ks = sorted({p.actuator_stiffness_N_per_m for p in sets})
     return _json(
         {
@@ -276,8 +298,12 @@ def stability_map(req: MapRequest) -> Response:
 
 
 @router.post("/check")
-def check(req: CheckRequest) -> dict[str, Any]:
+async def check(req: CheckRequest, request: Request) -> dict[str, Any]:
     """Is this gain setting stable with margin for the patient and stroke? Why not, and what is?"""
+    return await _run(request, _check_job, req)
+
+
+def _check_job(req: CheckRequest) -> dict[str, Any]:
     params, _ = _params(req)
     try:
         result = check_gains(
@@ -292,17 +318,21 @@ def check(req: CheckRequest) -> dict[str, Any]:
             stiffness_fixed=req.overrides.k is not None,
         )
     except ValueError as exc:
-        raise HTTPException(422, str(exc)) from None
+        raise _JobError(422, str(exc)) from None
     return result.as_dict()
 
 
 @router.post("/root-locus")
-def root_locus(req: RootLocusRequest) -> Response:
+async def root_locus(req: RootLocusRequest, request: Request) -> Response:
     """Closed-loop poles (``[re, im]`` pairs) at each K_ad of a log sweep, at one C_ad.
 
     With ``M_ad = 0`` the characteristic polynomial has a root at 0 for every
     gain; it is left out.
     """
+    return Response(await _run(request, _root_locus_job, req), media_type="application/json")
+
+
+def _root_locus_job(req: RootLocusRequest) -> str:
     params, _ = _params(req)
     kad = np.geomspace(req.kad.lo, req.kad.hi, req.kad.n)
     try:
@@ -312,7 +342,7 @@ def root_locus(req: RootLocusRequest) -> Response:
             params, req.cad, K_ad_min_N_per_m=req.kad.lo, K_ad_max_N_per_m=req.kad.hi, n_grid=max(400, req.kad.n)
         )[0]
     except ValueError as exc:
-        raise HTTPException(422, str(exc)) from None
+        raise _JobError(422, str(exc)) from None
     order = np.argsort(-np.abs(poles), axis=1, kind="stable")  # dominant pole first
     poles = np.take_along_axis(poles, order, axis=1)
     return _json(

@@ -1,0 +1,93 @@
+"""Heavy computation (stability maps, fits, designs) in worker processes.
+
+The web process relays live telemetry to the browsers; a numpy job of a few
+hundred milliseconds in one of its threads holds the GIL often enough to stall
+those streams. So analyses that take more than a few milliseconds run here, in
+a small pool of separate processes, and the route awaits the result.
+
+Functions sent to the pool must be importable at module level (they are
+pickled by reference) and take and return plain, picklable values.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import multiprocessing
+import os
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
+from typing import Any, Callable
+
+__all__ = ["ComputePool", "ComputeUnavailable"]
+
+
+class ComputeUnavailable(RuntimeError):
+    """A worker died during the job (it may be retried)."""
+
+
+def _warm() -> int:
+    # Import the analysis stack once, so the first real request does not pay for it.
+    import numpy  # noqa: F401
+    import scipy.signal  # noqa: F401
+
+    import backend.stability.regions  # noqa: F401
+
+    return os.getpid()
+
+
+class ComputePool:
+    """A process pool for the analyses of the API.
+
+    Parameters
+    ----------
+    workers : int
+        Number of worker processes. One is enough on a small machine: jobs
+        queue, and the web process keeps its core for the live streams.
+    """
+
+    def __init__(self, workers: int = 1):
+        if workers < 1:
+            raise ValueError("workers must be at least 1")
+        self.workers = workers
+        # forkserver, not fork: the web process has Zenoh and database threads
+        # that a forked child would inherit in an undefined state.
+        self._context = multiprocessing.get_context("forkserver")
+        self._executor: ProcessPoolExecutor | None = None
+
+    def _pool(self) -> ProcessPoolExecutor:
+        if self._executor is None:
+            self._executor = ProcessPoolExecutor(max_workers=self.workers, mp_context=self._context)
+        return self._executor
+
+    def start(self) -> None:
+        """Start the workers and import the analysis modules in them (non-blocking)."""
+        pool = self._pool()
+        for _ in range(self.workers):
+            pool.submit(_warm)
+
+    async def run(self, fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
+        """Run ``fn(*args, **kwargs)`` in a worker and return its result.
+
+        Exceptions raised by ``fn`` are re-raised here unchanged.
+
+        Raises
+        ------
+        ComputeUnavailable
+            If a worker died during the job; the pool is rebuilt for the next
+            call (a closed pool is also rebuilt on demand).
+        """
+        try:
+            future = self._pool().submit(fn, *args, **kwargs)
+        except RuntimeError as exc:  # shut down
+            raise ComputeUnavailable(str(exc)) from exc
+        try:
+            return await asyncio.wrap_future(future)
+        except BrokenProcessPool as exc:
+            self._executor = None  # a new pool next time
+            raise ComputeUnavailable("a computation worker died; try again") from exc
+
+    def close(self) -> None:
+        """Stop the workers (pending jobs are cancelled)."""
+        if self._executor is not None:
+            self._executor.shutdown(wait=False, cancel_futures=True)
+            self._executor = None
