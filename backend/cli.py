@@ -28,6 +28,7 @@ SIMULATED_DEVICES = (("pneumatic", "rig-1"),)
 # and ``run(args) -> int``, and also runs alone as ``python -m <module>``.
 DOMAIN_COMMANDS = (
     ("stability", "backend.stability.cli", "stability regions of admittance gains (seed 002)"),
+    ("assist", "backend.assist.cli", "design fuzzy output-feedback assistance for the knee exoskeleton (seed 000)"),
 )
 
 

@@ -69,6 +69,7 @@ __all__ = [
     "knee_design_params",
     "PassiveTrajectory",
     "KneeExoController",
+    "ofac_command_m",
 ]
 
 MODES = ("active-assisted", "passive", "active-resistive")
@@ -220,6 +221,19 @@ def knee_design_params(plant: KneeExoParams = TABLE1) -> OneDofParams:
     return OneDofParams(lin.gamma_kg_m2, lin.psi_N_m_s_per_rad, lin.lambda_N_m_per_rad, lin.K_s_N_m_per_rad, lin.B_s_N_m_s_per_rad)
 
 
+def ofac_command_m(phi_rad: float, phi_rate_rad_s: float, alpha: float, beta: float, plant: KneeExoParams = TABLE1, rho_m_per_rad: float | None = None) -> float:
+    """Carriage position for OFAC gains at a knee state (the law in this module's docstring).
+
+    Examples
+    --------
+    >>> ofac_command_m(0.3, 0.0, 1.0, 0.0) == sea_length_change_m(0.3)  # transparent
+    True
+    """
+    rho = linearise(plant).rho_m_per_rad if rho_m_per_rad is None else rho_m_per_rad
+    arm = sea_lever_arm_m(phi_rad, plant)
+    return sea_length_change_m(phi_rad, plant) + (rho * rho / arm) * ((alpha - 1.0) * phi_rad + beta * phi_rate_rad_s)
+
+
 @dataclass(frozen=True)
 class PassiveTrajectory:
     """Passive-mode reference ``mean + A sin(w t)``, ramped in smoothly over ``ramp_s``."""
@@ -348,13 +362,11 @@ class KneeExoController:
         t = self.t_s
         self.t_s = t + self.period_s
         p = self.plant
-        dl = sea_length_change_m(phi, p)
-        arm = sea_lever_arm_m(phi, p)
         if self.mode == "passive":
             ref, ref_d, ref_dd = self.trajectory.at(t)
             tau = knee_torque_N_m(ref, ref_d, ref_dd, None, None, p) + self.kp * (ref - phi) + self.kd * (ref_d - phi_d)
             tau = min(max(tau, -self.max_torque_N_m), self.max_torque_N_m)
-            x = dl + tau / (p.K_s_N_per_m * arm)
+            x = sea_length_change_m(phi, p) + tau / (p.K_s_N_per_m * sea_lever_arm_m(phi, p))
         else:
             if self.mode == "active-assisted":
                 w = self.estimator.update(phi)
@@ -364,7 +376,7 @@ class KneeExoController:
                 else:
                     self.alpha, self.beta = self.schedule.gains(min(w, self.w_f_rad_s))
             # The design's SEA torque k_rot ((alpha-1) phi + beta phi_dot), at this angle's lever arm.
-            x = dl + (self.rho * self.rho / arm) * ((self.alpha - 1.0) * phi + self.beta * phi_d)
+            x = ofac_command_m(phi, phi_d, self.alpha, self.beta, p, self.rho)
         lo, hi = self.x_m_limits_m
         self.command_m = min(max(x, lo), hi)
         return self.command_m
