@@ -24,11 +24,9 @@ from dataclasses import dataclass, field
 
 import zenoh
 
-from backend.session.admittance import AdmittanceController
 from backend.session.histogram import DurationHistogram
+from backend.session.law import ControlLaw, LawFault
 from backend.session.telemetry import TelemetryBuffer
-from backend.session.trajectory import Trajectory
-from hardware.plants.pneumatic_cylinder import CylinderGeometry, stiffness_from_pressures
 from hardware.protocol import keys
 from hardware.realtime import make_current_thread_realtime
 from hardware.protocol.frames import (
@@ -66,6 +64,7 @@ class LoopStats:
     frames: int = 0
     commands: int = 0
     missed_deadlines: int = 0
+    # Commands clipped to the command schema's ranges (a law's output out of range).
     u_c_clipped: int = 0
     # Histograms, not sample lists: no garbage and no sorting inside the loop's process.
     period_error: DurationHistogram = field(default_factory=DurationHistogram)
@@ -86,7 +85,7 @@ class LoopStats:
 
 
 class SessionRunner:
-    """Run the pneumatic rig's admittance loop for one session.
+    """Run one session's control loop: a device's state frames in, a law's commands out.
 
     Parameters
     ----------
@@ -95,10 +94,12 @@ class SessionRunner:
     site, device_id : str
     period_s : float
         The device's control period (from its info).
-    controller : AdmittanceController
-    trajectory : Trajectory
-    geometry : CylinderGeometry
-        For the actuator stiffness of eq. 7 from the measured pressures.
+    law : ControlLaw
+        The device kind's controller (:mod:`backend.session.law`).
+    kind : str
+        The device kind: the state and command schemas.
+    channels : tuple of str
+        Names of the law's telemetry samples.
     session_id : str
         Its CRC-32 tags the command frames so the device knows whose they are.
     link_timeout_s : float
@@ -109,9 +110,6 @@ class SessionRunner:
     events_key : str, optional
         Where the loop publishes its events (start, stop, e-stop, fault, gain
         change) as JSON, for the session's recorder process and any monitor.
-    max_force_N : float
-        The patient's interaction-force limit: a larger measured force ends the
-        session (faulted), and the device's watchdog takes it to its safe state.
     """
 
     def __init__(
@@ -121,37 +119,31 @@ class SessionRunner:
         site: str,
         device_id: str,
         period_s: float,
-        controller: AdmittanceController,
-        trajectory: Trajectory,
-        geometry: CylinderGeometry,
+        law: ControlLaw,
+        kind: str,
+        channels: tuple[str, ...],
         session_id: str,
         link_timeout_s: float = 0.5,
         command_window_fraction: float = 0.5,
-        max_force_N: float = float("inf"),
         events_key: str | None = None,
     ):
         self.zenoh = session
         self.site = site
         self.device_id = device_id
         self.period_s = period_s
-        self.controller = controller
-        self.trajectory = trajectory
-        self.geometry = geometry
+        self.law = law
         self.session_tag = zlib.crc32(session_id.encode())
         self.link_timeout_s = max(link_timeout_s, 5 * period_s)
         self.command_window_s = command_window_fraction * period_s
-        self.max_force_N = max_force_N
         self.events_key = events_key
         self.realtime = False  # set by the loop thread: did it get SCHED_FIFO?
         self.state = SessionState.STARTING
         self.stop_reason: str | None = None
         self.device_flags = StateFlags.NONE
         self.stats = LoopStats()
-        self.telemetry = TelemetryBuffer(capacity=max(2000, int(20.0 / period_s)))
-        self.state_validator = FrameValidator(
-            STATE_SCHEMAS["pneumatic"], StateFrame, max_age_s=max(3 * period_s, 0.005)
-        )
-        self._u_limits = COMMAND_SCHEMAS["pneumatic"].channels[0]
+        self.telemetry = TelemetryBuffer(channels, capacity=max(2000, int(20.0 / period_s)))
+        self.state_validator = FrameValidator(STATE_SCHEMAS[kind], StateFrame, max_age_s=max(3 * period_s, 0.005))
+        self._command_limits = tuple((c.minimum, c.maximum) for c in COMMAND_SCHEMAS[kind].channels)
         self._stop_request: tuple[SessionState, str] | None = None
         self._lock = threading.Lock()
         self._thread: threading.Thread | None = None
@@ -175,11 +167,11 @@ class SessionRunner:
         self._monitor = threading.Thread(target=self._watch_link, name=f"session-{self.device_id}-link", daemon=True)
         self._monitor.start()
 
-    def change_gains(self, gains) -> None:
-        """Take new admittance gains at the next period (already checked by the caller).
+    def change_gains(self, gains: dict[str, float]) -> None:
+        """Take new gains at the next period (already checked by the caller).
 
-        The loop thread applies them between two periods; the filter keeps its
-        memory, so the change is bumpless in delta_x.
+        The loop thread hands them to the law between two periods (the
+        admittance law keeps its filter memory, so the change is bumpless).
         """
         with self._lock:
             self._pending_gains = gains
@@ -307,31 +299,29 @@ class SessionRunner:
         if self._pending_gains is not None:
             with self._lock:
                 gains, self._pending_gains = self._pending_gains, None
-            self.controller.set_gains(gains)
-            self._event("gain_change", K_ad_N_per_m=gains.K_ad_N_per_m, C_ad_N_s_per_m=gains.C_ad_N_s_per_m, M_ad_kg=gains.M_ad_kg)
-        x_m, _v, force_N, p1_Pa, p2_Pa, _u = frame.values
-        if abs(force_N) > self.max_force_N:
+            self.law.set_gains(gains)
+            self._event("gain_change", **gains)
+        try:
+            values, row = self.law.control(frame.values, t_s)
+        except LawFault as exc:
             with self._lock:
-                self._stop_request = (
-                    SessionState.FAULTED,
-                    f"interaction force {force_N:.0f} N beyond the patient's limit {self.max_force_N:.0f} N",
-                )
+                if self._stop_request is None:
+                    self._stop_request = (SessionState.FAULTED, str(exc))
             return
-        half = self.geometry.stroke_m / 2.0
-        # Sensor noise can read a hair past the stroke end; eq. 7 is evaluated inside it.
-        k = float(stiffness_from_pressures(p1_Pa, p2_Pa, min(max(x_m, -half), half), self.geometry))
-        x_d = self.trajectory.x_d_m(t_s)
-        out = self.controller.step(x_d_m=x_d, x_m=x_m, force_N=force_N, stiffness_N_per_m=k)
-        u_c = out.u_c_N
-        if not math.isfinite(u_c):
-            self.request_stop("controller output not finite")
-            return
-        lo, hi = self._u_limits.minimum, self._u_limits.maximum
-        if u_c < lo or u_c > hi:
+        clipped = False
+        out = []
+        for value, (lo, hi) in zip(values, self._command_limits):
+            if not math.isfinite(value):
+                self.request_stop("controller output not finite")
+                return
+            if value < lo or value > hi:
+                clipped = True
+                value = min(max(value, lo), hi)
+            out.append(value)
+        if clipped:
             self.stats.u_c_clipped += 1
-            u_c = min(max(u_c, lo), hi)
         self._command_seq += 1
-        command = CommandFrame(self._command_seq, time.time_ns(), self.session_tag, frame.seq, 0, (u_c, out.x_c_m))
+        command = CommandFrame(self._command_seq, time.time_ns(), self.session_tag, frame.seq, 0, tuple(out))
         raw = encode(command)
         self._command_pub.put(raw)
         latency_s = (time.time_ns() - frame.t_ns) * 1e-9
@@ -339,4 +329,4 @@ class SessionRunner:
         self.stats.commands += 1
         if latency_s > self.command_window_s:
             self.stats.missed_deadlines += 1
-        self.telemetry.append((t_s, x_d, out.x_c_m, x_m, force_N, u_c, k))
+        self.telemetry.append(row)

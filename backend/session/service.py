@@ -23,6 +23,7 @@ from backend.session.admittance import AdmittanceGains, InnerPdGains
 from backend.session.models import SessionRecord
 from backend.session.schemas import DeviceFlags, PneumaticGains, RecordingInfo, SessionCreate, SessionRead, SessionStats
 from backend.session.trajectory import Trajectory
+from backend.session.pneumatic_law import PneumaticAdmittanceSpec
 from backend.session.worker import SessionProcess, WorkerSpec
 from backend.stability.enforcement import check_gains, planned_stroke_range_m
 from backend.timeutil import as_utc, utcnow
@@ -224,12 +225,14 @@ class SessionManager:
             site=self._devices.site,
             device_id=spec.device_id,
             period_s=period_s,
-            gains=AdmittanceGains(g.K_ad_N_per_m, g.C_ad_N_s_per_m, g.M_ad_kg),
-            inner_pd=self._inner_pd,
-            x_c_limits_m=limits["x_c_m"],
-            max_force_N=limits["max_force_N"],
-            trajectory=Trajectory(t.kind, t.amplitude_m, t.frequency_hz),
-            geometry=CylinderGeometry(**info["parameters"]["geometry"]),
+            law=PneumaticAdmittanceSpec(
+                gains=AdmittanceGains(g.K_ad_N_per_m, g.C_ad_N_s_per_m, g.M_ad_kg),
+                inner_pd=self._inner_pd,
+                x_c_limits_m=limits["x_c_m"],
+                max_force_N=limits["max_force_N"],
+                trajectory=Trajectory(t.kind, t.amplitude_m, t.frequency_hz),
+                geometry=CylinderGeometry(**info["parameters"]["geometry"]),
+            ),
             link_timeout_s=self._link_timeout_s,
             command_window_fraction=float(info.get("command_wait_fraction", 0.5)),
             zenoh_connect=self._worker_connect,
@@ -367,7 +370,11 @@ class SessionManager:
             raise SessionError(409, f"session is {session.runner.state.value}, not running")
         proposed = session.spec.model_copy(update={"gains": gains})
         self._check_gains(proposed, simulated=session.simulated)
-        session.runner.change_gains(AdmittanceGains(gains.K_ad_N_per_m, gains.C_ad_N_s_per_m, gains.M_ad_kg))
+        # Validated as AdmittanceGains, sent as the law's dict.
+        checked = AdmittanceGains(gains.K_ad_N_per_m, gains.C_ad_N_s_per_m, gains.M_ad_kg)
+        session.runner.change_gains(
+            {"K_ad_N_per_m": checked.K_ad_N_per_m, "C_ad_N_s_per_m": checked.C_ad_N_s_per_m, "M_ad_kg": checked.M_ad_kg}
+        )
         session.spec = proposed
         with self._db.session() as db:
             row = db.get(SessionRecord, session.id)

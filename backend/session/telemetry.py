@@ -9,19 +9,28 @@ from __future__ import annotations
 
 from backend.session.ring import FloatRing
 
-__all__ = ["TelemetryBuffer", "CHANNELS"]
-
-CHANNELS = ("t_s", "x_d_m", "x_c_m", "x_m", "force_N", "u_c_N", "stiffness_N_per_m")
-# What the live chart draws; the rest is kept for review and recordings.
-VIEWER_CHANNELS = ("t_s", "x_d_m", "x_c_m", "x_m", "force_N")
+__all__ = ["TelemetryBuffer"]
 
 
 class TelemetryBuffer(FloatRing):
-    """The last ``capacity`` samples, one column per name in :data:`CHANNELS`."""
+    """The last ``capacity`` samples of a session law's telemetry.
 
-    def __init__(self, capacity: int = 20000):
-        super().__init__(capacity, len(CHANNELS))
+    Parameters
+    ----------
+    channels : tuple of str
+        One name per column (the law's ``channels``).
+    capacity : int
+    viewer_channels : tuple of str, optional
+        What the live chart draws (default: every channel); the rest is kept
+        for the recording and the review.
+    """
+
+    def __init__(self, channels: tuple[str, ...], capacity: int = 20000, viewer_channels: tuple[str, ...] | None = None):
+        super().__init__(capacity, len(channels))
+        self.channels = tuple(channels)
+        self.viewer_channels = tuple(viewer_channels or channels)
+        self._viewer_index = [self.channels.index(name) for name in self.viewer_channels]
 
     def columns(self, rows) -> dict[str, list[float]]:
         """One list per viewer channel, what the browser charts take."""
-        return {name: rows[:, CHANNELS.index(name)].tolist() for name in VIEWER_CHANNELS}
+        return {name: rows[:, i].tolist() for name, i in zip(self.viewer_channels, self._viewer_index)}

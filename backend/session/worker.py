@@ -31,11 +31,9 @@ from multiprocessing.connection import Connection
 import zenoh
 
 from backend.recording.process import RecorderProcess
-from backend.session.admittance import AdmittanceController, AdmittanceGains, InnerPdGains
+from backend.session.law import LawSpec
 from backend.session.runner import SessionRunner, SessionState
 from backend.session.telemetry import TelemetryBuffer
-from backend.session.trajectory import Trajectory
-from hardware.plants.pneumatic_cylinder import CylinderGeometry
 from hardware.protocol import keys
 from hardware.protocol.frames import (
     EstopAction,
@@ -64,12 +62,7 @@ class WorkerSpec:
     site: str
     device_id: str
     period_s: float
-    gains: AdmittanceGains
-    inner_pd: InnerPdGains
-    x_c_limits_m: tuple[float, float]
-    max_force_N: float
-    trajectory: Trajectory
-    geometry: CylinderGeometry
+    law: LawSpec  # the device kind's controller, built in the worker
     link_timeout_s: float
     command_window_fraction: float
     zenoh_connect: tuple[str, ...]
@@ -84,19 +77,17 @@ def _worker_main(spec: WorkerSpec, conn: Connection) -> None:
     # the frames cross those threads too.
     make_current_thread_realtime()
     session = zenoh.open(make_config(mode="peer", connect=list(spec.zenoh_connect)))
-    controller = AdmittanceController(spec.gains, spec.inner_pd, spec.period_s, x_c_limits_m=spec.x_c_limits_m)
     runner = SessionRunner(
         session=session,
         site=spec.site,
         device_id=spec.device_id,
         period_s=spec.period_s,
-        controller=controller,
-        trajectory=spec.trajectory,
-        geometry=spec.geometry,
+        law=spec.law.build(spec.period_s),
+        kind=spec.law.kind,
+        channels=spec.law.channels,
         session_id=spec.session_id,
         link_timeout_s=spec.link_timeout_s,
         command_window_fraction=spec.command_window_fraction,
-        max_force_N=spec.max_force_N,
         events_key=keys.session_key(spec.site, spec.session_id, "events"),
     )
     telemetry_pub = session.declare_publisher(keys.session_key(spec.site, spec.session_id, "telemetry"))
@@ -112,7 +103,7 @@ def _worker_main(spec: WorkerSpec, conn: Connection) -> None:
                 except EOFError:
                     request = {"type": "stop", "reason": "backend process gone"}
                 if request.get("type") == "gains":
-                    runner.change_gains(AdmittanceGains(**request["gains"]))
+                    runner.change_gains(dict(request["gains"]))
                 elif request.get("type") == "estop":
                     runner.estop(request.get("reason", "e-stop pressed"))
                 elif request.get("type") == "stop":
@@ -154,7 +145,9 @@ class SessionProcess:
         self.state = SessionState.STARTING
         self.stop_reason: str | None = None
         self.status: dict = {}
-        self.telemetry = TelemetryBuffer(capacity=max(2000, int(20.0 / spec.period_s)))
+        self.telemetry = TelemetryBuffer(
+            spec.law.channels, capacity=max(2000, int(20.0 / spec.period_s)), viewer_channels=spec.law.viewer_channels
+        )
         self.telemetry_rejects = 0
         self._running = threading.Event()
         self._finished = threading.Event()
@@ -240,9 +233,9 @@ class SessionProcess:
     def request_stop(self, reason: str = "stopped by user") -> None:
         self._send({"type": "stop", "reason": reason})
 
-    def change_gains(self, gains: AdmittanceGains) -> None:
-        g = {"K_ad_N_per_m": gains.K_ad_N_per_m, "C_ad_N_s_per_m": gains.C_ad_N_s_per_m, "M_ad_kg": gains.M_ad_kg}
-        self._send({"type": "gains", "gains": g})
+    def change_gains(self, gains: dict[str, float]) -> None:
+        """Send new gains (already checked) to the law in the worker."""
+        self._send({"type": "gains", "gains": dict(gains)})
 
     def estop(self, reason: str = "e-stop pressed") -> None:
         """Latch the device's e-stop from here at once (not via the worker), then stop."""
