@@ -67,7 +67,7 @@ __all__ = [
 # after 7 levels).
 _GRID_N = 41
 _ZOOM_LEVELS = 7
-_N_PHASE = 401
+_N_PHASE = 201
 # Dense independent check of the phase bound after each solve.
 _N_CHECK = 4001
 _N_OBJECTIVE = 161
@@ -245,7 +245,11 @@ def _zoom_search(params, lo, hi, lin, w_obj, du_obj, box):
         a = np.linspace(a_lo, a_hi, n)
         b = np.linspace(b_lo, b_hi, n)
         aa, bb = (x.ravel() for x in np.meshgrid(a, b, indexing="ij"))
-        ok = _feasible(params, aa, bb, lo, hi, lin)
+        # A linear row that holds at the box's four corners holds inside it: drop it.
+        c0, c = lin
+        corners = np.array([[a_lo - 1, b_lo], [a_lo - 1, b_hi], [a_hi - 1, b_lo], [a_hi - 1, b_hi]])
+        active = (corners @ c.T + c0).min(axis=0) < 0
+        ok = _feasible(params, aa, bb, lo, hi, (c0[active], c[active]))
         if not ok.any():
             return None
         aa, bb = aa[ok], bb[ok]
