@@ -109,6 +109,31 @@ class TskSchedule:
                 )
         return self.alpha[-1], self.beta[-1]
 
+    @classmethod
+    def from_dict(cls, d: dict) -> "TskSchedule":
+        """Rebuild a schedule from :meth:`as_dict` (e.g. the ``membership`` of a stored design).
+
+        Raises
+        ------
+        ValueError
+            If a key is missing or the values do not form a valid schedule.
+
+        Examples
+        --------
+        >>> s = TskSchedule((0.0, 4.0, 10.0), (0.5,), (1.01, 0.99), (0.001, 0.002))
+        >>> TskSchedule.from_dict(s.as_dict()) == s
+        True
+        """
+        try:
+            return cls(
+                tuple(float(e) for e in d["edges_rad_s"]),
+                tuple(float(h) for h in d["transition_half_widths_rad_s"]),
+                tuple(float(r["alpha"]) for r in d["rules"]),
+                tuple(float(r["beta"]) for r in d["rules"]),
+            )
+        except (KeyError, TypeError) as exc:
+            raise ValueError(f"not a TSK schedule: missing or malformed {exc}") from None
+
     def as_dict(self) -> dict:
         names = BAND_NAMES.get(self.n_rules, tuple(f"band{i}" for i in range(self.n_rules)))
         return {

@@ -42,3 +42,16 @@ def test_support_is_where_the_membership_is_positive():
 def test_bad_schedules_are_named(args, match):
     with pytest.raises(ValueError, match=match):
         TskSchedule(*args)
+
+
+def test_round_trip_through_a_stored_design():
+    import json
+
+    from backend.assist.admittance import TABLE2_PARAMS
+    from backend.assist.design import design
+
+    r = design(TABLE2_PARAMS, 10.0, 0.3, exo=None)
+    stored = json.loads(r.to_json())["membership"]
+    assert TskSchedule.from_dict(stored) == r.schedule
+    with pytest.raises(ValueError, match="not a TSK schedule"):
+        TskSchedule.from_dict({"edges_rad_s": [0, 10]})
