@@ -29,6 +29,7 @@ SIMULATED_DEVICES = (("pneumatic", "rig-1"),)
 DOMAIN_COMMANDS = (
     ("stability", "backend.stability.cli", "stability regions of admittance gains (seed 002)"),
     ("assist", "backend.assist.cli", "design fuzzy output-feedback assistance for the knee exoskeleton (seed 000)"),
+    ("identify", "backend.identification.cli", "identify a patient's leg impedance (seed 003)"),
 )
 
 

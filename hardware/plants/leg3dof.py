@@ -661,7 +661,7 @@ def lti_state_filter(F: np.ndarray, w: np.ndarray, *, x0: np.ndarray | None = No
     return x
 
 
-def _picard_trajectory(dyn, lin, Phi, G1, G2, Bd, force, *, preload_N=0.0, tol_rad=1e-13, max_iter=40):
+def _picard_trajectory(dyn, lin, Phi, G1, G2, Bd, force, *, preload_N=0.0, tol_rad=1e-12, max_iter=40):
     # Whole-record fixed point of the exponential trapezoid scheme
     # x_{k+1} = Phi x_k + Bd u_k + (G1 - G2) n(x_k, u_k) + G2 n(x_{k+1}, u_k):
     # the linear part exactly, the nonlinear remainder n = f - A x - B u held
@@ -731,6 +731,28 @@ def simulate_nonlinear(
     dyn = LegDynamics(geometry, params, rest)
     y0 = foot_position(geometry, poses)
     out = np.empty_like(force)
+    if method == "rk4" and batch == 1:
+        # One trajectory: Python floats (numpy's per-call overhead would dominate).
+        one = LegDynamics(geometry, params, rest[0])
+        h = period_s / substeps
+        x = [float(v) for v in poses[0]] + [0.0, 0.0, 0.0]
+
+        def f1(s, u):
+            a = one.accelerations_scalar(s[:3], s[3:], u)
+            return [s[3], s[4], s[5], a[0], a[1], a[2]]
+
+        qs = np.empty((force.shape[1], 3))
+        for k in range(force.shape[1]):
+            qs[k] = x[:3]
+            u = preload_N + float(force[0, k])
+            for _ in range(substeps):
+                k1 = f1(x, u)
+                k2 = f1([a + 0.5 * h * b for a, b in zip(x, k1)], u)
+                k3 = f1([a + 0.5 * h * b for a, b in zip(x, k2)], u)
+                k4 = f1([a + h * b for a, b in zip(x, k3)], u)
+                x = [a + (h / 6.0) * (b + 2 * c + 2 * d + e) for a, b, c, d, e in zip(x, k1, k2, k3, k4)]
+        out[0] = -(foot_position(geometry, qs) - y0[0])
+        return out.reshape(np.shape(force_N))
     if method == "rk4":
         x = np.concatenate([poses, np.zeros_like(poses)], axis=1)
         h = period_s / substeps

@@ -242,7 +242,7 @@ def test_equivalent_impedance_of_table5_subject1_is_near_the_papers_1dof_fit():
 
 
 def test_simulator_follows_the_model_and_has_a_safe_state():
-    force = _scaled_force(1, 0.01, n=1500)
+    force = _scaled_force(1, 0.01, n=2500)
     sim = Leg3DofSimulator(Leg3DofConfig(displacement_noise_std_m=0.0, force_noise_std_N=0.0))
     out = []
     for f in force:
