@@ -1,0 +1,130 @@
+"""``rehab resist ...``: simulated active-resistive training on the cable robot (seed 001).
+
+A contract other checks use. ``backend/cli.py`` wires it through
+``DOMAIN_COMMANDS``; it also runs alone: ``python -m backend.resist.cli simulate --duration 20 --seed 1 --json``.
+
+``simulate --duration S --seed N [--mode M] [--set NAME=VALUE ...] [--trace FILE.csv] [--json]``
+    Calibration, reference run and training (:func:`backend.resist.simulate.simulate`).
+    Prints ``{"opposition_fraction", "max_force_N", "min_force_N", "max_force_step_N",
+    "rms_tracking_error_rad": [hip, knee], ...}``; ``--trace`` writes one CSV row per
+    control sample: ``t_s, tau_patient_hip_Nm, tau_patient_knee_Nm, tau_cable_hip_Nm,
+    tau_cable_knee_Nm, f1_N, f2_N, f3_N, f4_N, theta_hip_rad, theta_knee_rad``.
+    NAME is a symbol of Tables 2-4, eq. 41 or eqs. 46-47 (``m1 m2 l1 l2 R1 R2 c1 c2 K1
+    K2 C1 C2 T N_d F_max F_min dF_max M_d C_d K_d K_tau alpha P_x1..P_y4 d1..d4 w1..w4
+    ...``), in SI units; gains set both joints.
+
+Exit status: 0 on success, 2 on bad input (one line on stderr), nothing moves then.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import sys
+
+from backend.resist.impedance import MODES
+from backend.resist.simulate import OVERRIDE_NAMES, TRACE_COLUMNS, SimulationSetup, simulate
+
+__all__ = ["add_arguments", "run", "main"]
+
+
+class CliError(ValueError):
+    """Bad input: reported on stderr with exit status 2."""
+
+
+def _overrides(items: list[str] | None) -> dict[str, float]:
+    out: dict[str, float] = {}
+    for item in items or []:
+        name, sep, value = item.partition("=")
+        name = name.strip()
+        if not sep:
+            raise CliError(f"--set expects NAME=VALUE, got {item!r}")
+        if name not in OVERRIDE_NAMES:
+            raise CliError(f"unknown parameter {name!r} in --set; known: {' '.join(OVERRIDE_NAMES)}")
+        try:
+            number = float(value)
+        except ValueError:
+            raise CliError(f"--set {name}: {value!r} is not a number") from None
+        if not math.isfinite(number):
+            raise CliError(f"--set {name}: value must be finite")
+        out[name] = number
+    return out
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    if not (math.isfinite(args.duration) and args.duration > 0):
+        raise CliError("--duration must be a positive number of seconds")
+    setup = SimulationSetup.from_overrides(
+        _overrides(args.set),
+        mode=args.mode,
+        duration_s=args.duration,
+        seed=args.seed,
+        patient_reference=args.patient_reference,
+        calibration_duration_s=args.calibration_duration,
+    )
+    setup.validate()  # everything is checked before anything moves (or any file is written)
+    result = simulate(setup)
+    if args.trace:
+        try:
+            with open(args.trace, "w", newline="", encoding="utf-8") as fh:
+                w = csv.writer(fh)
+                w.writerow(TRACE_COLUMNS)
+                for row in result.trace_rows():
+                    w.writerow([f"{v:.10g}" for v in row])
+        except OSError as exc:
+            raise CliError(f"cannot write --trace {args.trace}: {exc.strerror}") from None
+    m = result.metrics
+    payload = dict(m)
+    payload["innate_torque_fit"] = result.fit.to_dict()
+    if args.json:
+        print(json.dumps(payload, allow_nan=False))
+    else:
+        hip, knee = m["opposition_fraction_per_joint"]
+        print(
+            f"{m['mode']}, {m['duration_s']:g} s, seed {m['seed']}: cables oppose the patient "
+            f"{100 * m['opposition_fraction']:.2f} % of the time (hip {100 * hip:.2f} %, knee {100 * knee:.2f} %)\n"
+            f"  forces {m['min_force_N']:.3g}..{m['max_force_N']:.4g} N, largest step {m['max_force_step_N']:.4g} N\n"
+            f"  RMS tracking error hip {m['rms_tracking_error_rad'][0]:.4f} rad, knee {m['rms_tracking_error_rad'][1]:.4f} rad\n"
+            f"  RMS patient-torque estimation error hip {m['rms_tau_patient_estimation_error_Nm'][0]:.3g} N m, "
+            f"knee {m['rms_tau_patient_estimation_error_Nm'][1]:.3g} N m"
+        )
+    return 0
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the ``resist`` sub-commands to ``parser`` (e.g. ``rehab resist``)."""
+    sub = parser.add_subparsers(dest="resist_command", required=True, metavar="{simulate}")
+    s = sub.add_parser("simulate", help="simulate calibration and a training session on the cable robot")
+    s.add_argument("--duration", type=float, default=20.0, help="training length [s] (default 20)")
+    s.add_argument("--seed", type=int, default=0, help="random seed of the patient and the sensors (default 0)")
+    s.add_argument("--mode", choices=MODES, default="active-resistive")
+    s.add_argument("--set", action="append", metavar="NAME=VALUE",
+                   help=f"override a paper parameter (SI units); NAME one of: {' '.join(OVERRIDE_NAMES)}")
+    s.add_argument("--trace", metavar="FILE.csv", help="write every control sample to this CSV file")
+    s.add_argument("--patient-reference", choices=("passive-run", "inverse-dynamics"), default="passive-run",
+                   help="the patient's reference torque tau_r: the paper's passive run (default) or eq. 43's inverse dynamics")
+    s.add_argument("--calibration-duration", type=float, default=20.0, help="calibration manoeuvre [s] (default 20)")
+    s.add_argument("--json", action="store_true", help="print JSON")
+    s.set_defaults(handler=_cmd_simulate)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the parsed ``resist`` command; 0 on success, 2 on bad input."""
+    try:
+        return args.handler(args)
+    except ValueError as exc:
+        print(f"rehab resist: error: {exc}", file=sys.stderr)
+        return 2
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``python -m backend.resist.cli``."""
+    parser = argparse.ArgumentParser(prog="rehab resist", description="Active-resistive training on the cable robot (seed 001)")
+    add_arguments(parser)
+    return run(parser.parse_args(argv))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

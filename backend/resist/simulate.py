@@ -1,0 +1,316 @@
+"""A whole simulated session of seed 001: calibration, the patient's reference torque, training.
+
+Pure computation (no files, no printing): :func:`simulate` takes a
+:class:`SimulationSetup` and returns a :class:`SimulationResult` with every
+control sample and the summary metrics.
+
+The steps, as the paper's simulation section describes them:
+
+1. Everything is validated (gains, force limits, geometry over the range of
+   motion) before anything moves.
+2. Calibration: the relaxed patient is moved by the cables (passive mode,
+   eq. 44) through :data:`~backend.resist.calibration.CALIBRATION_MOTION`; tau_m
+   is fitted (eq. 19).
+3. The patient's reference torque tau_r (eq. 45): the commanded cable torque
+   of a passive run along eq. 43 with the patient relaxed
+   (``patient_reference="passive-run"``, the paper's procedure), or the inverse
+   dynamics of eq. 43 (``"inverse-dynamics"``). This run is also the held-out
+   motion on which the tau_m fit is checked.
+4. Training from the initial state of eq. 42: the patient produces torque by
+   eqs. 46-49 and the controller runs the chosen mode.
+
+Metrics: ``opposition_fraction`` is the share of (sample, joint) pairs in
+which the cable torque on the joint has the opposite sign of the patient's
+torque (Fig. 6c-d of the paper, both joints pooled); per joint too.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from backend.resist.calibration import CALIBRATION_MOTION, InnateTorqueFit, calibrate
+from backend.resist.controller import CableController, ControllerConfig, ConfigError
+from backend.resist.force_distribution import ForceLimits
+from backend.resist.impedance import MODES, ImpedanceGains
+from hardware.plants.cable_leg import (
+    TABLE2_PATIENT,
+    TABLE3_CABLES,
+    CableGeometry,
+    InnateTorqueModel,
+    LegParameters,
+    ReferenceMotion,
+    innate_torque,
+)
+from hardware.sim.cable_robot import CableRobotConfig, CableRobotSimulator, PatientEffortModel
+
+__all__ = ["OVERRIDE_NAMES", "SimulationSetup", "SimulationResult", "simulate", "TRACE_COLUMNS"]
+
+#: Columns of the per-sample trace (the CLI's --trace contract).
+TRACE_COLUMNS = (
+    "t_s",
+    "tau_patient_hip_Nm",
+    "tau_patient_knee_Nm",
+    "tau_cable_hip_Nm",
+    "tau_cable_knee_Nm",
+    "f1_N",
+    "f2_N",
+    "f3_N",
+    "f4_N",
+    "theta_hip_rad",
+    "theta_knee_rad",
+)
+
+_LEG = {"m1": "m1_kg", "m2": "m2_kg", "l1": "l1_m", "l2": "l2_m", "R1": "R1", "R2": "R2", "c1": "c1", "c2": "c2",
+        "K1": "K1_Nm_per_rad", "K2": "K2_Nm_per_rad", "C1": "C1_Nms_per_rad", "C2": "C2_Nms_per_rad"}
+_GAINS = {"M_d": "M_d_Nms2_per_rad", "C_d": "C_d_Nms_per_rad", "K_d": "K_d_Nm_per_rad", "K_tau": "K_tau",
+          "K_r": "K_tau", "alpha": "alpha", "a": "alpha"}
+_LIMITS = {"F_max": "f_max_N", "F_min": "f_min_N", "dF_max": "df_max_N"}
+_PATIENT = {"tau_min_star": "fraction_min", "tau_max_star": "fraction_max"}
+
+#: Names accepted by ``--set NAME=VALUE``: the symbols of Tables 2-4, eq. 41, eqs. 46-47,
+#: Table 3's ``P_x1 .. P_y4, d1 .. d4, w1 .. w4``, and the simulator's tolerances.
+OVERRIDE_NAMES = tuple(
+    list(_LEG) + ["T", "N_d"] + list(_LIMITS) + list(_GAINS) + [f"P_{a}{i}" for a in "xy" for i in range(1, 5)]
+    + [f"d{i}" for i in range(1, 5)] + [f"w{i}" for i in range(1, 5)]
+    + list(_PATIENT) + ["tau1_dot_max", "tau2_dot_max", "innate_tolerance", "parameter_tolerance", "g"]
+)
+
+
+@dataclass(frozen=True)
+class SimulationSetup:
+    """What to simulate; the defaults are the paper's (Tables 2-4, eqs. 41-49)."""
+
+    mode: str = "active-resistive"
+    duration_s: float = 20.0
+    seed: int = 0
+    leg: LegParameters = TABLE2_PATIENT
+    cables: CableGeometry = TABLE3_CABLES
+    limits: ForceLimits = field(default_factory=ForceLimits)
+    gains: ImpedanceGains = field(default_factory=ImpedanceGains)
+    period_s: float = 0.01
+    innate: InnateTorqueModel = field(default_factory=InnateTorqueModel)
+    innate_tolerance: float = 0.05
+    parameter_tolerance: float = 0.0
+    patient: PatientEffortModel = field(default_factory=PatientEffortModel)
+    patient_reference: str = "passive-run"
+    #: Share of the eqs. 46-49 torque a patient in active-assisted mode produces (a choice).
+    assisted_patient_strength: float = 0.5
+    calibration_duration_s: float = 20.0
+    substeps: int = 5
+
+    @classmethod
+    def from_overrides(cls, overrides: dict[str, float] | None = None, **kwargs) -> "SimulationSetup":
+        """A setup with paper symbols overridden (``{"F_max": 80, "alpha": 0.5}``).
+
+        Raises
+        ------
+        ValueError (or a subclass)
+            Unknown name, or a value the parts reject.
+        """
+        base = cls(**kwargs)
+        leg, lim, cab, pat = {}, {}, {}, {}
+        gains = {}
+        top = {}
+        anchors = [list(p) for p in base.cables.anchors_m]
+        d, w = list(base.cables.d), list(base.cables.w_m)
+        rates = list(base.patient.rate_max_Nm_per_s)
+        for name, value in (overrides or {}).items():
+            if name not in OVERRIDE_NAMES:
+                raise ConfigError(f"unknown parameter {name!r}; known: {' '.join(OVERRIDE_NAMES)}")
+            value = float(value)
+            if not math.isfinite(value):
+                raise ConfigError(f"{name} must be finite")
+            if name in _LEG:
+                leg[_LEG[name]] = value
+            elif name == "g":
+                leg["gravity_m_per_s2"] = value
+            elif name == "T":
+                top["period_s"] = value
+            elif name == "N_d":
+                if value != int(value):
+                    raise ConfigError(f"N_d must be an integer number of samples, got {value:g}")
+                gains["N_d"] = int(value)
+            elif name in _LIMITS:
+                lim[_LIMITS[name]] = value
+            elif name in _GAINS:
+                gains[_GAINS[name]] = (value, value)
+            elif name.startswith("P_"):
+                anchors[int(name[3]) - 1]["xy".index(name[2])] = value
+                cab["anchors_m"] = tuple(tuple(p) for p in anchors)
+            elif name[0] == "d" and name[1:].isdigit():
+                d[int(name[1:]) - 1] = value
+                cab["d"] = tuple(d)
+            elif name[0] == "w" and name[1:].isdigit():
+                w[int(name[1:]) - 1] = value
+                cab["w_m"] = tuple(w)
+            elif name in _PATIENT:
+                pat[_PATIENT[name]] = value
+            elif name in ("tau1_dot_max", "tau2_dot_max"):
+                rates[int(name[3]) - 1] = value
+                pat["rate_max_Nm_per_s"] = tuple(rates)
+            else:
+                top[name] = value
+        return replace(
+            base,
+            leg=replace(base.leg, **leg) if leg else base.leg,
+            limits=replace(base.limits, **lim) if lim else base.limits,
+            cables=replace(base.cables, **cab) if cab else base.cables,
+            patient=replace(base.patient, **pat) if pat else base.patient,
+            gains=replace(base.gains, **gains) if gains else base.gains,
+            **top,
+        )
+
+    def controller_config(self, innate_fit=None) -> ControllerConfig:
+        """The training controller's configuration (mode gains from :attr:`gains`)."""
+        g = self.gains
+        if self.mode == "active-resistive":
+            gains = ImpedanceGains.active_resistive(g.alpha, g.K_tau, g.M_d_Nms2_per_rad, g.C_d_Nms_per_rad, g.K_d_Nm_per_rad, g.N_d)
+        elif self.mode == "active-assisted":
+            gains = ImpedanceGains.active_assisted(M_d=g.M_d_Nms2_per_rad, C_d=g.C_d_Nms_per_rad, K_d=g.K_d_Nm_per_rad)
+        else:
+            gains = ImpedanceGains.passive(g.M_d_Nms2_per_rad, g.C_d_Nms_per_rad, g.K_d_Nm_per_rad)
+        return ControllerConfig(gains=gains, limits=self.limits, period_s=self.period_s, leg=self.leg,
+                                cables=self.cables, innate_fit=innate_fit)
+
+    def robot_config(self, seed_offset: int = 0) -> CableRobotConfig:
+        """The simulated robot (same patient for every run of the session)."""
+        return CableRobotConfig(leg=self.leg, cables=self.cables, innate=self.innate, period_s=self.period_s,
+                                substeps=self.substeps, innate_tolerance=self.innate_tolerance,
+                                parameter_tolerance=self.parameter_tolerance, seed=self.seed + seed_offset)
+
+    def validate(self) -> None:
+        """Reject the setup before any motion (raises a ``ValueError`` subclass)."""
+        if self.mode not in MODES:
+            raise ConfigError(f"unknown mode {self.mode!r}; choose one of {', '.join(MODES)}")
+        if not (math.isfinite(self.duration_s) and 0 < self.duration_s <= 3600):
+            raise ConfigError(f"duration must be in (0, 3600] s, got {self.duration_s!r}")
+        if not (math.isfinite(self.calibration_duration_s) and 0 < self.calibration_duration_s <= 3600):
+            raise ConfigError(f"calibration duration must be in (0, 3600] s, got {self.calibration_duration_s!r}")
+        if self.patient_reference not in ("passive-run", "inverse-dynamics"):
+            raise ConfigError("patient_reference must be 'passive-run' or 'inverse-dynamics'")
+        if not 0 <= self.assisted_patient_strength <= 1:
+            raise ConfigError("assisted_patient_strength must be in [0, 1]")
+        self.controller_config().validate()
+        self.robot_config()  # its own checks
+
+
+@dataclass
+class SimulationResult:
+    """Every control sample of the training run, the calibration and the metrics."""
+
+    t_s: np.ndarray
+    tau_patient_Nm: np.ndarray
+    tau_patient_hat_Nm: np.ndarray
+    tau_cable_Nm: np.ndarray
+    tau_d_Nm: np.ndarray
+    tau_m_Nm: np.ndarray
+    forces_N: np.ndarray
+    theta_rad: np.ndarray
+    theta_d_rad: np.ndarray
+    theta_r_rad: np.ndarray
+    exact: np.ndarray
+    fit: InnateTorqueFit
+    metrics: dict
+
+    def trace_rows(self):
+        """Rows in :data:`TRACE_COLUMNS` order."""
+        data = np.column_stack([self.t_s, self.tau_patient_Nm, self.tau_cable_Nm, self.forces_N, self.theta_rad])
+        return data
+
+
+def _rms(x) -> list[float]:
+    return [float(v) for v in np.sqrt(np.mean(np.asarray(x) ** 2, axis=0))]
+
+
+def simulate(setup: SimulationSetup) -> SimulationResult:
+    """Run calibration, the reference run and the training session.
+
+    Raises
+    ------
+    ValueError (subclasses)
+        Invalid setup, before any motion.
+    """
+    setup.validate()
+    robot_cfg = setup.robot_config()
+    base = setup.controller_config()
+    # 2. Calibration (tau_m fit) with the relaxed patient.
+    cal = calibrate(CableRobotSimulator(robot_cfg), base, setup.calibration_duration_s, motion=CALIBRATION_MOTION)
+    # 3. Passive run along eq. 43: tau_r (eq. 45) and the held-out check of the fit.
+    ref_len = setup.duration_s if setup.patient_reference == "passive-run" else min(setup.duration_s, 4.0)
+    ref_run = calibrate(CableRobotSimulator(robot_cfg), base, ref_len, motion=None)
+    held_pred = cal.fit.evaluate_many(ref_run.theta_rad, ref_run.omega_rad_per_s)
+    held_true = np.array([innate_torque(t, w, setup.innate) for t, w in zip(ref_run.theta_rad, ref_run.omega_rad_per_s)])
+
+    # 4. Training.
+    sim = CableRobotSimulator(robot_cfg)
+    if setup.mode != "passive":
+        motion = ReferenceMotion()
+        steps_per_cycle = max(1, round(motion.period_s / setup.period_s))
+        if setup.patient_reference == "passive-run":
+            tau_r = ref_run.tau_d_Nm
+        else:
+            tau_r = None
+        effort = sim.start_patient_effort(tau_r, setup.patient, motion)
+        effort.periodic_steps = min(steps_per_cycle, effort.reference.shape[0])
+        if setup.mode == "active-assisted":
+            effort.reference = effort.reference * setup.assisted_patient_strength
+    ctrl = CableController(setup.controller_config(cal.fit))
+    n = max(1, round(setup.duration_s / setup.period_s))
+    rows = np.empty((n, 24))
+    for k in range(n):
+        m = sim.measure()
+        out = ctrl.step(m)
+        sim.apply(out.forces_N)
+        sim.advance(setup.period_s)
+        tr = sim.truth  # the patient's and the cables' torque during sample k
+        (r1, r2), _, _ = ctrl.config.reference.at(k * setup.period_s)
+        rows[k] = (m.t_s, *tr["tau_p"], *out.tau_p_hat_Nm, *tr["tau_cable"], *out.tau_d_Nm, *tr["tau_m"],
+                   *out.forces_N, m.theta_hip_rad, m.theta_knee_rad, *out.theta_d_rad, r1, r2, float(out.exact),
+                   m.omega_hip_rad_per_s, m.omega_knee_rad_per_s)
+    t = rows[:, 0]
+    tau_p, tau_p_hat, tau_c, tau_d, tau_m = rows[:, 1:3], rows[:, 3:5], rows[:, 5:7], rows[:, 7:9], rows[:, 9:11]
+    forces, theta, theta_d, theta_r = rows[:, 11:15], rows[:, 15:17], rows[:, 17:19], rows[:, 19:21]
+    exact = rows[:, 21] > 0.5
+    omega = rows[:, 22:24]
+
+    opposing = np.sign(tau_p) * np.sign(tau_c) < 0
+    steps = np.abs(np.diff(np.vstack([np.asarray(base.initial_forces_N, dtype=float), forces]), axis=0))
+    # tau_p_hat(k) estimates the torque of sample k-1 (eq. 14).
+    est_err = tau_p_hat[1:] - tau_p[:-1]
+    train_true = np.array([innate_torque(a, b, setup.innate) for a, b in zip(theta, omega)])
+    metrics = {
+        "mode": setup.mode,
+        "seed": setup.seed,
+        "duration_s": float(n * setup.period_s),
+        "samples": n,
+        "opposition_fraction": float(np.mean(opposing)),
+        "opposition_fraction_per_joint": [float(v) for v in np.mean(opposing, axis=0)],
+        "opposition_fraction_torque_vector": float(np.mean(np.sum(tau_p * tau_c, axis=1) < 0)),
+        "max_force_N": float(forces.max()),
+        "min_force_N": float(forces.min()),
+        "max_force_step_N": float(steps.max()),
+        "force_limits_N": [setup.limits.f_min_N, setup.limits.f_max_N],
+        "force_step_limit_N": setup.limits.df_max_N,
+        "rms_tracking_error_rad": _rms(theta_d - theta),
+        "rms_deviation_from_reference_rad": _rms(theta_r - theta),
+        "amplitude_rad": [float(v) for v in (theta.max(axis=0) - theta.min(axis=0))],
+        "reference_amplitude_rad": [abs(2 * ReferenceMotion().hip_amplitude_rad), abs(2 * ReferenceMotion().knee_amplitude_rad)],
+        "exact_distribution_fraction": float(np.mean(exact)),
+        "rms_tau_patient_estimation_error_Nm": _rms(est_err),
+        "rms_tau_patient_Nm": _rms(tau_p),
+        "rms_cable_torque_error_Nm": _rms(tau_c - tau_d),
+        "tau_m_fit": {
+            "rms_calibration_residual_Nm": list(cal.fit.rms_residual_Nm),
+            "rms_error_held_out_vs_measured_Nm": _rms(held_pred - ref_run.tau_m_Nm),
+            "rms_error_held_out_vs_true_Nm": _rms(held_pred - held_true),
+            "rms_true_tau_m_held_out_Nm": _rms(held_true),
+            "rms_error_training_motion_vs_true_Nm": _rms(cal.fit.evaluate_many(theta, omega) - train_true),
+            "rms_true_tau_m_training_Nm": _rms(train_true),
+        },
+        "calibration_rms_tracking_error_rad": list(cal.rms_tracking_error_rad),
+        "distribution_fallbacks": ctrl.distributor.fallbacks,
+    }
+    return SimulationResult(t, tau_p, tau_p_hat, tau_c, tau_d, tau_m, forces, theta, theta_d, theta_r, exact, cal.fit, metrics)
