@@ -21,6 +21,7 @@ import pytest
 from backend.database.core import Database
 from backend.user.schemas import UserCreate
 from backend.user.service import create_user
+from hardware.node.cli import DEFAULT_PERIODS_S
 from hardware.node.plant import make_plant
 from hardware.node.runtime import DeviceNode
 from hardware.profiles import load_rig_profile
@@ -182,10 +183,11 @@ def start_device(request):
     backend = request.getfixturevalue("unguarded_backend" if "unguarded_backend" in request.fixturenames else "backend")
     nodes: list[DeviceNode] = []
 
-    def start(device_id: str = "rig-1", *, period_s: float = 0.016, patient: str = "none", seed: int = 0) -> DeviceNode:
-        plant = make_plant(
-            "pneumatic", period_s=period_s, profile=load_rig_profile("seed-002"), patient=patient, seed=seed
-        )
+    def start(
+        device_id: str = "rig-1", *, kind: str = "pneumatic", period_s: float | None = None, patient: str = "none", seed: int = 0
+    ) -> DeviceNode:
+        period_s = period_s or DEFAULT_PERIODS_S[kind]
+        plant = make_plant(kind, period_s=period_s, profile=load_rig_profile("seed-002"), patient=patient, seed=seed)
         node = DeviceNode(
             plant,
             device_id=device_id,

@@ -1,8 +1,8 @@
 """A session's recorder in a process of its own, fed by Zenoh.
 
 It subscribes to what the session's loop sees on the wire (the device's state
-frames, the session's command frames, identified by the session's CRC-32 tag,
-and the session's events) and writes them with a :class:`RecorderThread`.  In
+and EMG frames, the session's command frames, identified by the session's
+CRC-32 tag, and the session's events) and writes them with a :class:`RecorderThread`.  In
 its own process it shares no GIL with the 1 kHz loop, and it records the
 frames exactly as they were published.
 """
@@ -22,7 +22,7 @@ import zenoh
 
 from backend.recording.writer import RecorderThread, SessionRecorder
 from hardware.protocol import keys
-from hardware.protocol.frames import CommandFrame, FrameDecodeError, StateFrame, decode
+from hardware.protocol.frames import CommandFrame, EmgFrame, FrameDecodeError, StateFrame, decode
 from hardware.protocol.schemas import COMMAND_SCHEMAS, STATE_SCHEMAS
 from hardware.zenoh_config import make_config
 
@@ -75,6 +75,8 @@ def _recorder_main(spec: _Spec, conn: Connection) -> None:
             writer.submit("state", frame, raw, time.time_ns())
         elif isinstance(frame, CommandFrame) and frame.session_tag == tag:
             writer.submit("command", frame, raw, time.time_ns())
+        elif isinstance(frame, EmgFrame):
+            writer.submit("emg", frame, raw, time.time_ns())
 
     def on_event(sample: zenoh.Sample) -> None:
         try:
@@ -89,6 +91,7 @@ def _recorder_main(spec: _Spec, conn: Connection) -> None:
     subscribers = [
         session.declare_subscriber(device("state"), on_frame),
         session.declare_subscriber(device("command"), on_frame),
+        session.declare_subscriber(device("emg"), on_frame),
         session.declare_subscriber(keys.session_key(spec.site, spec.session_id, "events"), on_event),
     ]
     time.sleep(SUBSCRIPTION_SETTLE_S)

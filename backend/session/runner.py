@@ -296,12 +296,12 @@ class SessionRunner:
             self._control(frame, ((frame.seq - seq0) % (1 << 32)) * period)
 
     def _control(self, frame: StateFrame, t_s: float) -> None:
-        if self._pending_gains is not None:
-            with self._lock:
-                gains, self._pending_gains = self._pending_gains, None
-            self.law.set_gains(gains)
-            self._event("gain_change", **gains)
         try:
+            if self._pending_gains is not None:
+                with self._lock:
+                    gains, self._pending_gains = self._pending_gains, None
+                self.law.set_gains(gains)
+                self._event("gain_change", **gains)
             values, row = self.law.control(frame.values, t_s)
         except LawFault as exc:
             with self._lock:

@@ -10,7 +10,16 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from backend.ids import BodyId
 
-__all__ = ["RecordingInfo", "PneumaticGains", "TrajectorySpec", "SessionCreate", "SessionRead", "SessionStats", "DeviceFlags"]
+__all__ = [
+    "RecordingInfo",
+    "PneumaticGains",
+    "TrajectorySpec",
+    "KneeAssistSettings",
+    "SessionCreate",
+    "SessionRead",
+    "SessionStats",
+    "DeviceFlags",
+]
 
 Mode = Literal["passive", "active-assisted", "active-resistive"]
 
@@ -39,14 +48,38 @@ class TrajectorySpec(BaseModel):
     frequency_hz: float = Field(default=0.0, ge=0, le=5.0)
 
 
+class KneeAssistSettings(BaseModel):
+    """Settings of a knee-exoskeleton session (seed 000).
+
+    Active-assisted: the fuzzy OFAC schedule is designed at start for the
+    patient over ``[0, w_f]`` with comfort bound ``delta``. Active-resistive:
+    the fixed gains ``alpha <= 1``, ``beta <= 0`` (checked against the stability
+    bounds). Passive: the knee follows ``mean + A sin(w t)``.
+    """
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+    w_f_rad_s: float = Field(default=10.0, gt=0, le=40.0)
+    delta: float = Field(default=0.3, gt=0, lt=1.0)
+    alpha: float = Field(default=0.9, ge=-5.0, le=5.0)
+    beta_s: float = Field(default=-0.01, ge=-1.0, le=1.0)
+    frequency_rad_s: float = Field(default=1.0, ge=0, le=10.0)
+    amplitude_rad: float = Field(default=0.3, ge=0, le=1.2)
+    mean_rad: float = Field(default=0.35, ge=0, le=1.5)
+
+
 class SessionCreate(BaseModel):
+    """A session on any device kind: ``gains`` and ``trajectory`` for the pneumatic
+    rig, ``assist`` for the knee exoskeleton."""
+
     model_config = ConfigDict(extra="forbid")
 
     patient_id: BodyId
     device_id: str = Field(min_length=1, max_length=64)
     mode: Mode
-    gains: PneumaticGains
+    gains: PneumaticGains | None = None
     trajectory: TrajectorySpec = TrajectorySpec()
+    assist: KneeAssistSettings | None = None
 
 
 class SessionStats(BaseModel):
@@ -79,8 +112,10 @@ class SessionRead(BaseModel):
     device_id: str
     mode: Mode
     state: str
-    gains: PneumaticGains
+    device_kind: str = "pneumatic"
+    gains: PneumaticGains | None
     trajectory: TrajectorySpec
+    assist: KneeAssistSettings | None = None
     period_s: float
     started_at: datetime
     stopped_at: datetime | None

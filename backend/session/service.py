@@ -21,7 +21,16 @@ from backend.device.service import DeviceRegistry
 from backend.patient.service import PatientNotFound, visible_patient
 from backend.session.admittance import AdmittanceGains, InnerPdGains
 from backend.session.models import SessionRecord
-from backend.session.schemas import DeviceFlags, PneumaticGains, RecordingInfo, SessionCreate, SessionRead, SessionStats
+from backend.session.knee_law import knee_law_spec
+from backend.session.schemas import (
+    DeviceFlags,
+    KneeAssistSettings,
+    PneumaticGains,
+    RecordingInfo,
+    SessionCreate,
+    SessionRead,
+    SessionStats,
+)
 from backend.session.trajectory import Trajectory
 from backend.session.pneumatic_law import PneumaticAdmittanceSpec
 from backend.session.worker import SessionProcess, WorkerSpec
@@ -89,6 +98,7 @@ class Session:
     therapist_id: int
     recording_path: Path
     simulated: bool = False
+    device_kind: str = "pneumatic"
     started_at: datetime = field(default_factory=utcnow)
     stopped_at: datetime | None = None
 
@@ -104,8 +114,10 @@ class Session:
             device_id=self.spec.device_id,
             mode=self.spec.mode,
             state=r.state.value,
+            device_kind=self.device_kind,
             gains=self.spec.gains,
             trajectory=self.spec.trajectory,
+            assist=self.spec.assist,
             period_s=self.period_s,
             started_at=self.started_at,
             stopped_at=self.stopped_at,
@@ -145,8 +157,11 @@ def read_record(record: SessionRecord, period_s: float | None = None) -> Session
         device_id=record.device_id,
         mode=record.mode,
         state=record.state,
-        gains=record.gains,
+        device_kind=record.device_kind,
+        # The knee exoskeleton's row keeps its settings and design under "assist".
+        gains=None if "assist" in (record.gains or {}) else record.gains,
         trajectory=record.trajectory,
+        assist=(record.gains or {}).get("assist"),
         period_s=period_s or (record.stats or {}).get("period_s", 0.0),
         started_at=as_utc(record.started_at),
         stopped_at=as_utc(record.stopped_at) if record.stopped_at else None,
@@ -205,34 +220,27 @@ class SessionManager:
         info = self._devices.refresh_info(spec.device_id)
         if info is None:
             raise SessionError(409, f"device {spec.device_id!r} does not answer")
-        if info.get("kind") != "pneumatic":
-            raise SessionError(422, f"no controller for device kind {info.get('kind')!r} yet")
+        kind = info.get("kind")
+        if kind not in ("pneumatic", "knee_exo"):
+            raise SessionError(422, f"no controller for device kind {kind!r} yet")
         if info.get("status", {}).get("estop_latched"):
             raise SessionError(409, f"device {spec.device_id!r} has its e-stop latched; re-arm it first")
-        limits = effective_limits(device_info=info, patient_limits=patient_limits)
-        t = spec.trajectory
-        self._check_gains(spec, simulated=bool(info.get("simulated")))
-        if t.kind != "hold" and not (limits["x_c_m"][0] <= -abs(t.amplitude_m) and abs(t.amplitude_m) <= limits["x_c_m"][1]):
-            raise SessionError(
-                422, f"trajectory amplitude {t.amplitude_m} m leaves the patient's stroke range {list(limits['x_c_m'])} m"
-            )
+        simulated = bool(info.get("simulated"))
+        if kind == "pneumatic":
+            law, settings = self._pneumatic_law(spec, info=info, patient_limits=patient_limits, simulated=simulated)
+        else:
+            if spec.assist is None:  # the defaults, kept with the session
+                spec = spec.model_copy(update={"assist": KneeAssistSettings()})
+            law, settings = self._knee_law(spec, info=info, patient_limits=patient_limits)
         period_s = float(info["period_s"])
         session_id = str(uuid.uuid4())
         recording_path = self._recordings_dir / f"{session_id}.mcap"
-        g = spec.gains
         worker = WorkerSpec(
             session_id=session_id,
             site=self._devices.site,
             device_id=spec.device_id,
             period_s=period_s,
-            law=PneumaticAdmittanceSpec(
-                gains=AdmittanceGains(g.K_ad_N_per_m, g.C_ad_N_s_per_m, g.M_ad_kg),
-                inner_pd=self._inner_pd,
-                x_c_limits_m=limits["x_c_m"],
-                max_force_N=limits["max_force_N"],
-                trajectory=Trajectory(t.kind, t.amplitude_m, t.frequency_hz),
-                geometry=CylinderGeometry(**info["parameters"]["geometry"]),
-            ),
+            law=law,
             link_timeout_s=self._link_timeout_s,
             command_window_fraction=float(info.get("command_wait_fraction", 0.5)),
             zenoh_connect=self._worker_connect,
@@ -243,14 +251,16 @@ class SessionManager:
                 "patient_id": spec.patient_id,
                 "therapist_id": therapist_id,
                 "mode": spec.mode,
-                "gains": spec.gains.model_dump(),
-                "trajectory": spec.trajectory.model_dump(),
+                "device_kind": kind,
                 "period_s": period_s,
-                "limits": {"x_c_m": list(limits["x_c_m"]), "max_force_N": limits["max_force_N"]},
+                "channels": list(law.channels),
+                **settings,
             },
         )
         runner = SessionProcess(spec=worker, zenoh_session=self._zenoh, on_finish=self._on_finish)
-        session = Session(session_id, spec, runner, period_s, therapist_id, recording_path, simulated=bool(info.get("simulated")))
+        session = Session(
+            session_id, spec, runner, period_s, therapist_id, recording_path, simulated=simulated, device_kind=kind
+        )
         with self._lock:
             if record.busy_session_id is not None:
                 raise SessionError(409, f"device {spec.device_id!r} is busy with session {record.busy_session_id}")
@@ -264,9 +274,9 @@ class SessionManager:
                     patient_id=spec.patient_id,
                     therapist_id=therapist_id,
                     device_id=spec.device_id,
-                    device_kind="pneumatic",
+                    device_kind=kind,
                     mode=spec.mode,
-                    gains=spec.gains.model_dump(),
+                    gains=settings["gains"] if kind == "pneumatic" else {"assist": settings["assist"], "design": settings["design"]},
                     trajectory=spec.trajectory.model_dump(),
                     state="starting",
                     started_at=session.started_at,
@@ -288,6 +298,51 @@ class SessionManager:
             raise SessionError(409, f"device {spec.device_id!r} sent no valid state: {runner.stop_reason}")
         self._save(session)
         return session
+
+    def _pneumatic_law(self, spec: SessionCreate, *, info: dict, patient_limits: dict, simulated: bool):
+        """The admittance law of seed 002, its gains checked against the robust region."""
+        if spec.gains is None:
+            raise SessionError(422, "a session on the pneumatic rig needs admittance gains")
+        if spec.assist is not None:
+            raise SessionError(422, "assist settings are for the knee exoskeleton, not the pneumatic rig")
+        limits = effective_limits(device_info=info, patient_limits=patient_limits)
+        t = spec.trajectory
+        self._check_gains(spec, simulated=simulated)
+        if t.kind != "hold" and not (limits["x_c_m"][0] <= -abs(t.amplitude_m) and abs(t.amplitude_m) <= limits["x_c_m"][1]):
+            raise SessionError(
+                422, f"trajectory amplitude {t.amplitude_m} m leaves the patient's stroke range {list(limits['x_c_m'])} m"
+            )
+        g = spec.gains
+        law = PneumaticAdmittanceSpec(
+            gains=AdmittanceGains(g.K_ad_N_per_m, g.C_ad_N_s_per_m, g.M_ad_kg),
+            inner_pd=self._inner_pd,
+            x_c_limits_m=limits["x_c_m"],
+            max_force_N=limits["max_force_N"],
+            trajectory=Trajectory(t.kind, t.amplitude_m, t.frequency_hz),
+            geometry=CylinderGeometry(**info["parameters"]["geometry"]),
+        )
+        settings = {
+            "gains": g.model_dump(),
+            "trajectory": t.model_dump(),
+            "limits": {"x_c_m": list(limits["x_c_m"]), "max_force_N": limits["max_force_N"]},
+        }
+        return law, settings
+
+    def _knee_law(self, spec: SessionCreate, *, info: dict, patient_limits: dict):
+        """Fuzzy OFAC (designed now for the patient), passive or resistive; every
+        gain checked against eq. 36's bounds by the controller before it runs."""
+        if spec.gains is not None:
+            raise SessionError(422, "admittance gains are for the pneumatic rig; the knee exoskeleton takes assist settings")
+        a = spec.assist
+        try:
+            law, design_summary = knee_law_spec(
+                mode=spec.mode, settings=a, device_info=info, patient_limits=patient_limits
+            )
+        except ValueError as exc:  # InfeasibleBand, UnsafeGains, a trajectory outside the range
+            raise SessionError(422, str(exc)) from None
+        settings = {"assist": a.model_dump(), "design": design_summary, "limits": {
+            "knee_rom_rad": list(law.rom_rad), "max_torque_N_m": law.max_torque_N_m}}
+        return law, settings
 
     def _check_gains(self, spec: SessionCreate, *, simulated: bool) -> None:
         """Refuse gains outside the robust stable region (422 with the nearest stable ones).
@@ -366,6 +421,8 @@ class SessionManager:
             404 unknown or not live, 409 not running, 422 outside the robust region.
         """
         session = self.get(session_id=session_id)
+        if session.device_kind != "pneumatic":
+            raise SessionError(422, "live gain changes are for the pneumatic rig; the knee exoskeleton's come from its design")
         if session.runner.state.value != "running":
             raise SessionError(409, f"session is {session.runner.state.value}, not running")
         proposed = session.spec.model_copy(update={"gains": gains})

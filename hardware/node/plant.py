@@ -10,11 +10,22 @@ from __future__ import annotations
 from dataclasses import asdict
 from typing import Protocol
 
+import numpy as np
+
 from hardware.protocol.schemas import COMMAND_SCHEMAS, STATE_SCHEMAS, FrameSchema
+from hardware.sim.emg import CHANNELS as EMG_CHANNELS
+from hardware.sim.knee_exo import KneeExoSimConfig, KneeExoSimulator, PatientModel
 from hardware.sim.patient import VoluntaryForce
 from hardware.sim.pneumatic_rig import PneumaticRigConfig, PneumaticRigSimulator
 
-__all__ = ["Plant", "SimulatedPneumaticRig", "make_plant"]
+__all__ = ["Plant", "SimulatedPneumaticRig", "SimulatedKneeExo", "parse_knee_patient", "make_plant"]
+
+#: Control period of the simulated knee exoskeleton. The paper does not give the
+#: controller's rate (an Arduino Mega drives the stepper). 10 ms (100 Hz) samples
+#: the fastest designed swing (10 rad/s, 1.6 Hz) sixty times a cycle, and a
+#: 3-period watchdog of 30 ms stays clear of a shared machine's scheduling
+#: jitter. The physics still integrates at 1 ms and the EMG runs at 1 kHz.
+KNEE_EXO_PERIOD_S = 0.010
 
 
 class Plant(Protocol):
@@ -75,20 +86,94 @@ class SimulatedPneumaticRig:
         self.sim.advance(duration_s)
 
 
+class SimulatedKneeExo:
+    """The SEA knee exoskeleton of seed 000 and its wearer as a :class:`Plant`,
+    with 3-channel EMG (``read_emg``, volts)."""
+
+    kind = "knee_exo"
+    state_schema = STATE_SCHEMAS["knee_exo"]
+    command_schema = COMMAND_SCHEMAS["knee_exo"]
+
+    def __init__(self, config: KneeExoSimConfig, patient: PatientModel):
+        self.sim = KneeExoSimulator(config, patient)
+        self.config = config
+        self.emg_rate_hz = config.emg.fs_hz if config.emg is not None else 0.0
+
+    def info(self) -> dict:
+        c = self.config
+        return {
+            "kind": self.kind,
+            "firmware": "sim-knee-exo-1",
+            "simulated": True,
+            "period_s": c.period_s,
+            "parameters": {"plant": asdict(c.plant), "x_m_limits_m": list(c.x_m_limits_m), "max_force_N": c.max_force_N},
+            "patient_model": asdict(self.sim.patient),
+            "emg": {"channels": list(EMG_CHANNELS), "sample_rate_hz": self.emg_rate_hz, "unit": "V"},
+            "hard_limits": {
+                "knee_angle_rad": list(c.knee_limits_rad),
+                "x_m_m": list(c.x_m_limits_m),
+                "sea_force_N": [-c.max_force_N, c.max_force_N],
+            },
+        }
+
+    def read(self) -> tuple[float, ...]:
+        return tuple(self.sim.measure())
+
+    def write(self, command: tuple[float, ...] | None) -> None:
+        self.sim.apply(None if command is None else command[0])
+
+    def advance(self, duration_s: float) -> None:
+        self.sim.advance(duration_s)
+
+    def read_emg(self) -> tuple[int, np.ndarray]:
+        first, block_mV = self.sim.read_emg()
+        return first, block_mV * 1e-3
+
+
+def parse_knee_patient(text: str) -> PatientModel:
+    """A knee-exo wearer from the command line.
+
+    ``swing:W[:WEAKNESS]`` swings at ``W`` rad/s with that share of strength lost
+    (default 0.5); ``relaxed`` produces no muscle torque (passive mode).
+
+    Examples
+    --------
+    >>> parse_knee_patient("swing:3.8:0.6").frequency_rad_s
+    3.8
+    >>> parse_knee_patient("relaxed").active
+    False
+    """
+    parts = text.split(":")
+    try:
+        if parts[0] == "relaxed" and len(parts) == 1:
+            return PatientModel(active=False)
+        if parts[0] == "swing" and len(parts) in (2, 3):
+            weakness = float(parts[2]) if len(parts) == 3 else 0.5
+            return PatientModel(frequency_rad_s=float(parts[1]), weakness=weakness)
+    except ValueError as exc:
+        raise ValueError(f"bad knee-exo patient {text!r}: {exc}") from None
+    raise ValueError(f"bad knee-exo patient {text!r}: use swing:W[:WEAKNESS] or relaxed")
+
+
 def make_plant(kind: str, *, period_s: float, profile: dict | None = None, patient: str = "none", seed: int = 0) -> Plant:
     """Build the simulated plant of a device kind.
 
     Parameters
     ----------
     kind : str
-        Only ``"pneumatic"`` has a simulator so far.
+        ``"pneumatic"`` or ``"knee_exo"``.
     period_s : float
         Control period (the PWM period for the pneumatic rig).
     profile : dict, optional
         A rig profile (``hardware/profiles``) [seed-002].
     patient : str
-        Voluntary-force model, see :meth:`VoluntaryForce.parse`.
+        The patient model: for the pneumatic rig a voluntary force
+        (:meth:`VoluntaryForce.parse`), for the knee exoskeleton
+        :func:`parse_knee_patient` (``none`` means ``swing:3.8``).
     """
+    if kind == "knee_exo":
+        wearer = parse_knee_patient("swing:3.8" if patient == "none" else patient)
+        return SimulatedKneeExo(KneeExoSimConfig(period_s=period_s, seed=seed), wearer)
     if kind != "pneumatic":
         raise ValueError(f"no simulator for device kind {kind!r} yet")
     config = PneumaticRigConfig.from_profile(profile or "seed-002", period_s=period_s, seed=seed)

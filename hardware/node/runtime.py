@@ -32,6 +32,7 @@ from hardware.node.plant import Plant
 from hardware.protocol import keys
 from hardware.protocol.frames import (
     CommandFrame,
+    EmgFrame,
     EstopAction,
     EstopFrame,
     FrameDecodeError,
@@ -46,6 +47,9 @@ from hardware.realtime import make_current_thread_realtime
 __all__ = ["NodeStatus", "DeviceNode"]
 
 log = logging.getLogger(__name__)
+
+#: Length of the EMG blocks a node publishes [s].
+EMG_BLOCK_S = 0.02
 
 
 @dataclass
@@ -126,6 +130,10 @@ class DeviceNode:
         self._estop_sub = s.declare_subscriber(key("estop"), self._on_estop)
         self._info_q = s.declare_queryable(key("info"), self._on_info)
         self._token = s.liveliness().declare_token(key("alive"))
+        # EMG, for plants that record it (the knee exoskeleton): blocks of a few
+        # tens of milliseconds, on their own key so the control loop never waits.
+        self._emg_pub = s.declare_publisher(key("emg")) if hasattr(self.plant, "read_emg") else None
+        self._emg_seq = 0
         # Everything allocated so far lives as long as the node: keep it out of the
         # collector's passes, whose pauses would otherwise cost periods at 1 kHz.
         gc.collect()
@@ -231,8 +239,15 @@ class DeviceNode:
             flags |= StateFlags.COMMAND_ACTIVE
         return flags
 
+    def _publish_emg(self) -> None:
+        _first, block = self.plant.read_emg()
+        if block.shape[1]:
+            self._emg_seq = (self._emg_seq + 1) & 0xFFFFFFFF
+            self._emg_pub.put(encode(EmgFrame(self._emg_seq, time.time_ns(), self.plant.emg_rate_hz, block)))
+
     def _run(self) -> None:
         self.status.realtime = make_current_thread_realtime()
+        self._emg_every = _emg_block_periods(self.period_s)
         period = self.period_s
         watchdog_s = self.watchdog_periods * period
         next_deadline = time.monotonic()
@@ -276,6 +291,8 @@ class DeviceNode:
                 st.ticks += 1
             self.plant.write(command)
             self.plant.advance(period)
+            if self._emg_pub is not None and self.status.ticks % self._emg_every == 0:
+                self._publish_emg()
             next_deadline += period
             delay = next_deadline - time.monotonic()
             if delay > 0:
@@ -284,6 +301,10 @@ class DeviceNode:
                 # Far behind (the machine stalled): count it and re-anchor rather than burst.
                 self.status.overruns += 1
                 next_deadline = time.monotonic()
+
+
+def _emg_block_periods(period_s: float) -> int:
+    return max(1, round(EMG_BLOCK_S / period_s))
 
 
 def trigger_estop_payload(seq: int = 1, source_tag: int = 0) -> bytes:

@@ -70,5 +70,37 @@ PNEUMATIC_COMMAND = FrameSchema(
     ),
 )
 
-STATE_SCHEMAS = {"pneumatic": PNEUMATIC_STATE}
-COMMAND_SCHEMAS = {"pneumatic": PNEUMATIC_COMMAND}
+# SEA knee exoskeleton of seed 000 (hardware.sim.knee_exo.KneeExoMeasurement):
+# a 14-bit knee encoder, the spring's linear encoder, the stepper's step count;
+# the torques are the simulator's truth (a real device reports NaN-free zeros
+# for the ones it cannot measure and says so in its info). Flexion positive.
+KNEE_EXO_STATE = FrameSchema(
+    "knee_exo",
+    (
+        ChannelSpec("knee_angle_rad", "rad", -0.5, 2.5),
+        ChannelSpec("knee_velocity_rad_s", "rad/s", -30.0, 30.0),
+        ChannelSpec("spring_deflection_m", "m", -0.1, 0.1),
+        ChannelSpec("motor_position_m", "m", -0.25, 0.1),
+        ChannelSpec("x_m_command_m", "m", -0.25, 0.1),
+        ChannelSpec("sea_force_N", "N", -5000.0, 5000.0),
+        ChannelSpec("sea_torque_N_m", "N m", -500.0, 500.0),
+        ChannelSpec("muscle_torque_N_m", "N m", -500.0, 500.0),
+        ChannelSpec("motor_torque_N_m", "N m", -10.0, 10.0),
+        ChannelSpec("stalled", "", 0.0, 1.0),
+        ChannelSpec("safe_state", "", 0.0, 1.0),
+    ),
+)
+
+# x_m is the carriage setpoint (eq. 34 through the linkage); alpha and beta are
+# the gains in use that period, sent along for the device's log and the recording.
+KNEE_EXO_COMMAND = FrameSchema(
+    "knee_exo",
+    (
+        ChannelSpec("x_m_command_m", "m", -0.20, 0.05),
+        ChannelSpec("alpha", "", -10.0, 10.0),
+        ChannelSpec("beta_s", "s", -10.0, 10.0),
+    ),
+)
+
+STATE_SCHEMAS = {"pneumatic": PNEUMATIC_STATE, "knee_exo": KNEE_EXO_STATE}
+COMMAND_SCHEMAS = {"pneumatic": PNEUMATIC_COMMAND, "knee_exo": KNEE_EXO_COMMAND}
