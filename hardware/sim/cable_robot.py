@@ -36,7 +36,7 @@ taut and no force jumps.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from typing import NamedTuple
 
 import numpy as np
@@ -282,6 +282,24 @@ class CableRobotSimulator:
         self.clamped_commands = 0
         # Truth at the last period start (for tests and plots; a real robot has none).
         self.truth = {"tau_p": (0.0, 0.0), "tau_m": (0.0, 0.0), "tau_cable": (0.0, 0.0)}
+
+    def info(self) -> dict:
+        """Parameters and hard limits, JSON-ready (for a device node's ``info``)."""
+        c = self.config
+        return {
+            "kind": "cable",
+            "simulated": True,
+            "period_s": c.period_s,
+            "substeps": c.substeps,
+            "integrator": c.integrator,
+            "leg": asdict(self.leg),
+            "cables": {"anchors_m": [list(p) for p in c.cables.anchors_m], "d": list(c.cables.d), "w_m": list(c.cables.w_m)},
+            "innate_tolerance": c.innate_tolerance,
+            "parameter_tolerance": c.parameter_tolerance,
+            "hard_limits": {"force_N": [0.0, c.max_cable_force_N]},
+            "safe_state": {"tension_N": c.safe_tension_N, "ramp_N_per_period": c.safe_ramp_N_per_period},
+            "measurement_fields": list(CableMeasurement._fields),
+        }
 
     # -- patient ------------------------------------------------------------------------
     def relax_patient(self) -> None:

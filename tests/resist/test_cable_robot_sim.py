@@ -158,3 +158,10 @@ def test_parameter_tolerance_perturbs_the_simulated_leg_only():
 def test_bad_config_is_rejected(bad):
     with pytest.raises(ValueError):
         CableRobotConfig(**bad)
+
+
+def test_info_is_json_ready_for_the_device_node():
+    import json
+
+    info = json.loads(json.dumps(CableRobotSimulator().info()))
+    assert info["kind"] == "cable" and info["measurement_fields"][0] == "t_s" and len(info["measurement_fields"]) == 11
