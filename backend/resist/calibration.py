@@ -173,7 +173,7 @@ class InnateTorqueFit:
         return fit
 
 
-def fit_innate_torque(theta_rad, omega_rad_per_s, tau_m_Nm, n_knots: int = 6, ridge: float = 1e-6) -> InnateTorqueFit:
+def fit_innate_torque(theta_rad, omega_rad_per_s, tau_m_Nm, n_knots: int = 12, ridge: float = 1e-6) -> InnateTorqueFit:
     """Fit eq. 19 to logged (theta, omega, tau_m) of a relaxed patient.
 
     Parameters
@@ -251,7 +251,7 @@ def calibrate(
     plant,
     config: ControllerConfig | None = None,
     duration_s: float = 20.0,
-    n_knots: int = 6,
+    n_knots: int = 12,
     motion: ReferenceMotion | None = CALIBRATION_MOTION,
 ) -> CalibrationResult:
     """Run the calibration manoeuvre on a plant and fit tau_m.
