@@ -142,13 +142,18 @@ class Leg3DofFamily:
 
     def defect(self, theta: np.ndarray, r: int, force_N: np.ndarray, period_s: float) -> np.ndarray:
         """Nonlinear minus linear displacement for this force at these parameters."""
-        params = LegParameters.from_vector(np.exp(theta))
-        d_nl, d_lin = simulate_nonlinear(self.subject.geometry, params, self.poses[r], force_N, period_s, return_linear=True)
+        d_nl, d_lin = self._nonlinear(theta, r, force_N, period_s, True)
         return d_nl - d_lin
 
     def simulate(self, theta: np.ndarray, r: int, force_N: np.ndarray, period_s: float) -> np.ndarray:
+        return self._nonlinear(theta, r, force_N, period_s, False)
+
+    def _nonlinear(self, theta, r, force_N, period_s, return_linear):
         params = LegParameters.from_vector(np.exp(theta))
-        return simulate_nonlinear(self.subject.geometry, params, self.poses[r], force_N, period_s)
+        try:
+            return simulate_nonlinear(self.subject.geometry, params, self.poses[r], force_N, period_s, return_linear=return_linear)
+        except ValueError as exc:
+            raise IdentificationError(f"record {r + 1}: {exc}; try --linear or a smaller excitation") from None
 
 
 class FootModelFamily:

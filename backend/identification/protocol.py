@@ -271,12 +271,12 @@ class Suggestion:
 
 
 def suggest_next_configuration(
-    params: LegParameters,
+    params,
     subject: Subject,
     *,
     covariance_log: np.ndarray | None = None,
     candidates: Sequence[str] = ("1", "2", "3", "4"),
-    noise_std_m: float = 5e-4,
+    noise_std_m: float | None = None,
     amplitude_m: float = 0.01,
     duration_s: float = 20.0,
     sample_rate_hz: float = 1000.0,
@@ -284,6 +284,11 @@ def suggest_next_configuration(
     seed: int = 0,
 ) -> Suggestion:
     """Pick the candidate whose designed record most reduces the worst relative standard error.
+
+    ``params`` is the current estimate (:class:`LegParameters`), or the last
+    :class:`~backend.identification.result.IdentificationResult` itself (its
+    values, covariance and measured noise are then used).  ``noise_std_m``
+    defaults to the last fit's mean record noise, else 0.5 mm.
 
     The current information is the inverse of the last fit's ``covariance_log``
     (log-parameters; none before the first record, then only the subject's
@@ -302,7 +307,17 @@ def suggest_next_configuration(
     True
     """
     from backend.identification.pem import fisher_information
+    from backend.identification.result import IdentificationResult
 
+    if isinstance(params, IdentificationResult):
+        result = params
+        params = result.values_as_parameters()
+        if covariance_log is None:
+            covariance_log = result.covariance_log
+        if noise_std_m is None:
+            noise_std_m = float(np.mean([r.noise_std_m for r in result.records]))
+    if noise_std_m is None:
+        noise_std_m = 5e-4
     if covariance_log is not None:
         current = np.linalg.pinv(np.asarray(covariance_log, dtype=float))
         rel = np.sqrt(np.abs(np.diag(covariance_log)))

@@ -160,5 +160,3 @@ def load_subject(path: str | Path) -> Subject:
     return subject_from_dict(data)
 
 
-def prior_log_centre(prior: InertiaPrior) -> np.ndarray:
-    return np.log(np.asarray(prior.inertia_kg_m2))

@@ -5,8 +5,9 @@ force mapping), started at rest at the configuration's equilibrium (the springs'
 rest angles hold the pose against gravity).  The actuator's vertical force is
 held over each integration step (zero-order hold, like a rig's force loop).
 Integration: the exponential time-differencing RK2 scheme (Cox and Matthews),
-exact for the stiff linear part, second order for the nonlinear remainder; one
-step costs about 40 microseconds, so 1 kHz runs comfortably in real time.
+exact for the stiff linear part, second order for the nonlinear remainder; a
+1 ms step (two evaluations of eq. 2 in Python floats) takes a small fraction
+of a millisecond, so 1 kHz runs in real time.
 
 Sensors: the foot's vertical displacement from the equilibrium (positive up)
 and the force (positive up), each with white Gaussian noise.

@@ -136,3 +136,22 @@ def test_noise_estimate():
     noisy = clean.displacement_m + rng.normal(0, 2e-4, clean.n_samples)
     assert estimate_noise_std(noisy) == pytest.approx(2e-4, rel=0.05)
     assert estimate_noise_std(clean.displacement_m) < 1e-6
+
+
+def test_progress_is_reported_and_bad_record_sets_are_refused():
+    from backend.identification.pem import IdentificationError
+    from backend.identification.records import Record
+
+    rec = simulate_record(TABLE3_NOMINAL, "2", seed=9, duration_s=4.0)
+    stages = []
+    fit_pooled([rec], TABLE2_SUBJECT, nonlinear=False, progress=lambda stage, fraction: stages.append((stage, fraction)))
+    assert stages[0][0] == "fit" and stages[-1] == ("done", 1.0)
+    assert [f for _, f in stages] == sorted(f for _, f in stages)
+    with pytest.raises(IdentificationError, match="at least one record"):
+        fit_pooled([], TABLE2_SUBJECT)
+    slow = Record(rec.configuration, rec.t_s * 2, rec.force_N, rec.displacement_m)
+    with pytest.raises(IdentificationError, match="sampling period"):
+        fit_pooled([rec, slow], TABLE2_SUBJECT)
+    still = Record(rec.configuration, rec.t_s, rec.force_N, 0 * rec.displacement_m)
+    with pytest.raises(IdentificationError, match="identically zero"):
+        fit_pooled([still], TABLE2_SUBJECT)

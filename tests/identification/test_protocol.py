@@ -59,10 +59,7 @@ def test_suggestion_after_configuration_1_is_a_bent_configuration():
     """After a fit in near-straight configuration 1, the next record should be where hip and knee show."""
     record = simulate_record(TABLE3_NOMINAL, "1", seed=5, duration_s=10.0)
     fit = fit_single(record, TABLE2_SUBJECT)
-    noise = fit.records[0].noise_std_m
-    s = suggest_next_configuration(
-        fit.values_as_parameters(), TABLE2_SUBJECT, covariance_log=fit.covariance_log, noise_std_m=noise, duration_s=10.0
-    )
+    s = suggest_next_configuration(fit, TABLE2_SUBJECT, duration_s=10.0)
     print(s.to_dict())
     assert s.configuration.label in {"2", "4"}
     # Its prediction beats repeating configuration 1 (or going to the other straight one).
