@@ -11,15 +11,22 @@ hold and ``J' = 1/2 ||B f - tau_d||^2`` (eq. 40) is minimal. Among the
 minimisers of J' (all have the same B f, the projection of tau_d onto the
 polygon ``{B f : lo <= f <= hi}``) J is minimal.
 
-:func:`distribute_exact` solves this exactly by enumerating the faces of the
-box. The optimum lies in the relative interior of one face (each force free,
-at ``lo`` or at ``hi``: 3^4 = 81 faces), and on its face it is the
+:func:`distribute_enumeration` solves this exactly by enumerating the faces
+of the box. The optimum lies in the relative interior of one face (each force
+free, at ``lo`` or at ``hi``: 3^4 = 81 faces), and on its face it is the
 minimum-norm least-squares solution of the equality with the fixed forces
 moved to the right-hand side. So the cheapest candidate that is inside the
 box, among those that meet the equality (or, if none does, those with the
 least residual), is the optimum. All 81 candidates are computed at once with
-closed-form 2x2 pseudo-inverses. The result is clipped into the box, so the
-bounds hold to the last bit.
+closed-form 2x2 pseudo-inverses.
+
+:func:`distribute_exact` (:class:`ForceDistributor`, the one the controller
+uses) gives the same optimum faster: an exact zonotope test decides whether
+tau_d is reachable; if so, the faces with two or more free cables are tried
+from the previous sample's optimal face on until one satisfies the KKT
+conditions (a certificate of optimality); if not, the nearest point of the
+reachable polygon is found edge by edge. Both clip the result into the box, so
+the bounds hold to the last bit.
 
 :func:`distribute_paper` is the paper's 8-step enumeration (with the digest's
 corrections of eq. 36, and minimum-norm least squares where steps 4-6 are
@@ -575,9 +582,6 @@ def distribute_exact(B, tau_d, lo, hi, distributor: ForceDistributor | None = No
 
 
 # -- the paper's 8 steps ---------------------------------------------------------------------
-
-_PARTITIONS = ((0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3))  # Table 1: (i1, i2); the rest are i3, i4
-
 
 def _solve_pair(b0, b1, r0, r1, i1, i2):
     """f_i1, f_i2 of eq. 32 (D' f = r with D' of eq. 31, inverse of eq. 34), or None if D' is singular."""
