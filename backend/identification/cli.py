@@ -10,7 +10,7 @@ A contract other checks use.  ``backend/cli.py`` wires it through
     "equivalent": {"mass_kg", "damping_N_s_per_m", "stiffness_N_per_m", ...},
     "fit": {"rms_residual_m", "validation_rms_m", "records": [...]}, ...}``
     with K in N m/rad, C in N m s/rad, J in kg m^2.  ``--foot-model`` adds the
-    3-parameter model of eq. 1 fitted to the same records (``"foot_model"``).
+    3-parameter model of eq. 1 fitted per configuration (``"foot_model": {N: ...}``).
 ``simulate --out-dir DIR [--config N ...] [--truth K1=V,...] [--subject subject.json] [--json]``
     Writes ``DIR/config-N.csv`` from the nonlinear leg with the given truth
     (default Table 3's nominal), plus ``DIR/subject.json`` and ``DIR/truth.json``.
@@ -139,9 +139,13 @@ def _text_report(result, foot) -> str:
         )
     val = result.validation_rms_m
     lines.append(f"  rms one-step residual {1e3 * result.rms_residual_m:.3f} mm; held-out simulation rms {'-' if val is None else f'{1e3 * val:.3f} mm'}")
-    if foot is not None:
-        m, c, k = (foot.parameters[n] for n in ("M", "C", "K"))
-        lines.append(f"  eq. 1 foot model: M = {m.value:.3g} kg, C = {c.value:.4g} N s/m, K = {k.value:.4g} N/m; held-out rms {1e3 * (foot.validation_rms_m or float('nan')):.3f} mm")
+    for label, f in (foot or {}).items():
+        m, c, k = (f.parameters[n] for n in ("M", "C", "K"))
+        held = f.validation_rms_m
+        lines.append(
+            f"  eq. 1 foot model, configuration {label}: M = {m.value:.3g} kg, C = {c.value:.4g} N s/m, K = {k.value:.4g} N/m; "
+            f"held-out rms {'-' if held is None else f'{1e3 * held:.3f} mm'}"
+        )
     return "\n".join(lines)
 
 
@@ -159,11 +163,17 @@ def _cmd_fit(args: argparse.Namespace) -> int:
     )
     foot = None
     if args.foot_model:
-        foot = fit_foot_model(records, validation_fraction=args.validation_fraction, force_noise_std_N=args.force_noise_std)
+        # Eq. 1 per configuration, as the paper fits it (one 1-DOF model cannot span poses).
+        foot = {}
+        for record in records:
+            label = record.configuration.label
+            group = [r for r in records if r.configuration.label == label]
+            if label not in foot:
+                foot[label] = fit_foot_model(group, validation_fraction=args.validation_fraction, force_noise_std_N=args.force_noise_std)
     if args.json:
         payload = result.to_dict(traces=args.traces)
         if foot is not None:
-            payload["foot_model"] = foot.to_dict()
+            payload["foot_model"] = {label: f.to_dict() for label, f in foot.items()}
         print(json.dumps(payload, allow_nan=False))
     else:
         print(_text_report(result, foot))

@@ -32,7 +32,8 @@ def test_simulate_then_fit_prints_the_contract(simulated, capsys):
             assert p["identifiable"] and abs(p["value"] / truth[name] - 1) < 0.05
     assert {"mass_kg", "damping_N_s_per_m", "stiffness_N_per_m"} <= set(payload["equivalent"])
     assert {"rms_residual_m", "validation_rms_m"} <= set(payload["fit"])
-    assert set(payload["foot_model"]["parameters"]) == {"M", "C", "K"}
+    assert set(payload["foot_model"]) == {"1", "2", "3", "4"}
+    assert set(payload["foot_model"]["2"]["parameters"]) == {"M", "C", "K"}
 
 
 def test_single_straight_configuration_is_flagged_in_the_text_report(simulated, capsys):
