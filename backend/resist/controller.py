@@ -182,9 +182,16 @@ class CableController:
         ----------
         m : CableMeasurement or sequence of 11 floats
             ``t, theta1, theta2, omega1, omega2, tau_net1(k-1), tau_net2(k-1), f1..f4 (applied in k-1)``.
+
+        Raises
+        ------
+        ValueError
+            A measurement that is not 11 finite numbers (the state is left unchanged).
         """
         cfg, g = self.config, self.gains
         leg = cfg.leg
+        if len(m) != 11 or not all(math.isfinite(v) for v in m):
+            raise ValueError(f"a cable-robot measurement is 11 finite numbers, got {tuple(m)!r}")
         t1, t2, w1, w2 = float(m[1]), float(m[2]), float(m[3]), float(m[4])
         bp, b = self._b_prev, self._b  # B(k-1); scratch for B(k)
         # B(k-1) f(k-1) with the forces the drives report for the previous period.

@@ -66,6 +66,7 @@ __all__ = [
     "inverse_dynamics",
     "check_cable_geometry",
     "leg_terms",
+    "cable_scene",
 ]
 
 GRAVITY_M_PER_S2 = 9.81
@@ -404,6 +405,31 @@ def attachment_points(theta, leg: LegParameters = TABLE2_PATIENT, cables: CableG
 def cable_lengths(theta, leg: LegParameters = TABLE2_PATIENT, cables: CableGeometry = TABLE3_CABLES) -> np.ndarray:
     """|P_i - A_i| for the 4 cables, metres."""
     return np.linalg.norm(anchor_points(cables) - attachment_points(theta, leg, cables), axis=1)
+
+
+def cable_scene(theta, leg: LegParameters = TABLE2_PATIENT, cables: CableGeometry = TABLE3_CABLES) -> dict:
+    """Everything a drawing of the robot needs at joint angles ``theta`` (metres, hip frame, x anterior, y up).
+
+    Returns
+    -------
+    dict
+        ``joints`` (hip, knee, ankle), ``anchors`` (P_1..P_4), ``attachments``
+        (A_1..A_4) as lists of [x, y], and ``cable_lengths_m``; JSON-ready.
+
+    Examples
+    --------
+    >>> s = cable_scene([0.0, 0.0])
+    >>> [round(v, 3) for v in s["joints"][2]], len(s["anchors"]), len(s["attachments"])
+    ([0.0, -0.938], 4, 4)
+    """
+    att = attachment_points(theta, leg, cables)
+    anc = anchor_points(cables)
+    return {
+        "joints": joint_positions(theta, leg).tolist(),
+        "anchors": anc.tolist(),
+        "attachments": att.tolist(),
+        "cable_lengths_m": np.linalg.norm(anc - att, axis=1).tolist(),
+    }
 
 
 def cable_jacobian(theta, leg: LegParameters = TABLE2_PATIENT, cables: CableGeometry = TABLE3_CABLES) -> np.ndarray:

@@ -116,3 +116,11 @@ def test_outputs_are_finite_and_the_sign_product_matches_the_torques():
             assert out.sign_product[j] == np.sign(out.tau_p_hat_Nm[j]) * np.sign(out.tau_cable_Nm[j])
         sim.apply(out.forces_N)
         sim.advance(0.01)
+
+
+@pytest.mark.parametrize("bad", [(0.0,) * 10, (0.0, math.nan) + (0.0,) * 9, (0.0, 0.0, math.inf) + (0.0,) * 8])
+def test_malformed_measurements_are_rejected(bad):
+    ctrl = CableController(ControllerConfig())
+    with pytest.raises(ValueError, match="11 finite numbers"):
+        ctrl.step(bad)
+    assert ctrl.k == 0
