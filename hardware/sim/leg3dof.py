@@ -32,7 +32,6 @@ from hardware.plants.leg3dof import (
     LegParameters,
     configuration_angles_rad,
     exponential_integrator_matrices,
-    foot_jacobian,
     foot_position,
     linearize,
     rest_angles_for_pose,
@@ -90,6 +89,7 @@ class Leg3DofSimulator:
         self._dyn = LegDynamics(config.geometry, config.params, rest)
         self._lin = linearize(config.geometry, config.params, self._pose, preload_N=config.preload_N)
         self._y0 = float(foot_position(config.geometry, self._pose))
+        self._lengths = tuple(float(v) for v in config.geometry.lengths_m)
         self._matrices: dict[float, tuple] = {}
         self.t_s = 0.0
         self.x = np.zeros(6)  # (q - q_eq, qd)
@@ -138,13 +138,26 @@ class Leg3DofSimulator:
         self.x = x
         self.t_s += duration_s
 
+    def _segment_angles(self) -> tuple[float, float, float]:
+        p, x = self._pose, self.x
+        a1 = float(p[0] + x[0])
+        a2 = a1 + float(p[1] + x[1])
+        return a1, a2, a2 + float(p[2] + x[2])
+
     def displacement_m(self) -> float:
         """True vertical displacement of the contact point from the equilibrium (m, positive up)."""
-        return -(float(foot_position(self.config.geometry, self._pose + self.x[:3])) - self._y0)
+        l1, l2, l3 = self._lengths
+        a1, a2, a3 = self._segment_angles()
+        return -(l1 * math.sin(a1) + l2 * math.sin(a2) + l3 * math.sin(a3) - self._y0)
 
     def velocity_m_per_s(self) -> float:
         """True vertical velocity of the contact point (m/s, positive up)."""
-        return -float(foot_jacobian(self.config.geometry, self._pose + self.x[:3]) @ self.x[3:])
+        l1, l2, l3 = self._lengths
+        a1, a2, a3 = self._segment_angles()
+        w1 = float(self.x[3])
+        w2 = w1 + float(self.x[4])
+        w3 = w2 + float(self.x[5])
+        return -(l1 * math.cos(a1) * w1 + l2 * math.cos(a2) * w2 + l3 * math.cos(a3) * w3)
 
     def measure(self) -> tuple[float, float, float]:
         """``(displacement_m, force_N, velocity_m_per_s)``; the first two with sensor noise."""
