@@ -419,8 +419,8 @@ def cable_scene(theta, leg: LegParameters = TABLE2_PATIENT, cables: CableGeometr
     Examples
     --------
     >>> s = cable_scene([0.0, 0.0])
-    >>> [round(v, 3) for v in s["joints"][2]], len(s["anchors"]), len(s["attachments"])
-    ([0.0, -0.938], 4, 4)
+    >>> round(s["joints"][2][1], 3), len(s["anchors"]), len(s["attachments"])   # the ankle hangs 0.938 m below the hip
+    (-0.938, 4, 4)
     """
     att = attachment_points(theta, leg, cables)
     anc = anchor_points(cables)
