@@ -130,6 +130,7 @@ class ControllerOutput(NamedTuple):
     sign_product: tuple
     exact: bool
     residual_Nm: float
+    in_range: bool  # theta inside the therapist's range of motion (a session may stop when not)
 
 
 def _sign(x: float) -> float:
@@ -166,6 +167,8 @@ class CableController:
         self._f = [float(v) for v in config.initial_forces_N]
         self._lo = [0.0] * 4
         self._hi = [0.0] * 4
+        (h_lo, h_hi), (k_lo, k_hi) = config.range_of_motion_rad
+        self._rom = (h_lo, h_hi, k_lo, k_hi)
 
     def reset(self) -> None:
         """Back to the state before the first sample."""
@@ -253,4 +256,5 @@ class CableController:
             (_sign(tp1) * _sign(c1), _sign(tp2) * _sign(c2)),
             exact,
             residual,
+            self._rom[0] <= t1 <= self._rom[1] and self._rom[2] <= t2 <= self._rom[3],
         )

@@ -124,3 +124,9 @@ def test_malformed_measurements_are_rejected(bad):
     with pytest.raises(ValueError, match="11 finite numbers"):
         ctrl.step(bad)
     assert ctrl.k == 0
+
+
+def test_output_says_whether_the_leg_is_inside_the_range_of_motion():
+    ctrl = CableController(ControllerConfig(range_of_motion_rad=((-1.0, 0.2), (0.0, 1.5))))
+    assert ctrl.step((0.0, -0.5, 0.5, 0, 0, 0, 0, 0.1, 0.1, 0.1, 0.1)).in_range
+    assert not ctrl.step((0.01, -0.5, 1.6, 0, 0, 0, 0, 0.1, 0.1, 0.1, 0.1)).in_range
