@@ -9,6 +9,10 @@ A contract other checks use. ``backend/cli.py`` wires it through
     "rms_tracking_error_rad": [hip, knee], ...}``; ``--trace`` writes one CSV row per
     control sample: ``t_s, tau_patient_hip_Nm, tau_patient_knee_Nm, tau_cable_hip_Nm,
     tau_cable_knee_Nm, f1_N, f2_N, f3_N, f4_N, theta_hip_rad, theta_knee_rad``.
+    ``rms_tracking_error_rad`` is RMS(theta_d - theta) against the controller's desired
+    state (theta(k - N_d) in active-resistive, eq. 23; eq. 43 in the other modes);
+    ``rms_deviation_from_reference_rad`` is against eq. 43. ``opposition_fraction``
+    pools both joints (Fig. 6c-d); per joint and torque-vector variants are printed too.
     NAME is a symbol of Tables 2-4, eq. 41 or eqs. 46-47 (``m1 m2 l1 l2 R1 R2 c1 c2 K1
     K2 C1 C2 T N_d F_max F_min dF_max M_d C_d K_d K_tau alpha P_x1..P_y4 d1..d4 w1..w4
     ...``), in SI units; gains set both joints.
