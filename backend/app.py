@@ -24,6 +24,8 @@ from backend.audit.views import router as audit_router
 from backend.auth.service import AuthPolicy
 from backend.auth.views import router as auth_router
 from backend.compute import ComputePool
+from backend.identification.service import mark_interrupted
+from backend.identification.views import router as identification_router
 from backend.config import Settings
 from backend.database.core import Database, upgrade
 from backend.patient.views import router as patient_router
@@ -85,6 +87,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.state.zenoh = session
         app.state.devices = devices
         app.state.sessions = sessions
+        with db.session() as startup:
+            mark_interrupted(startup)
+        app.state.background_tasks = set()  # fits in the compute pool, held until they end
         app.state.compute = ComputePool(workers=settings.compute_workers)
         app.state.compute.start()
         log.info("backend up: site %s, zenoh %s %s", settings.site, settings.zenoh_mode, settings.zenoh_listen)
@@ -101,6 +106,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     for router in (auth_router, user_router, patient_router, audit_router, device_router, session_router, recording_router):
         app.include_router(router)
     app.include_router(stability_router)
+    app.include_router(identification_router)
 
     app.add_middleware(AccessLog)
 

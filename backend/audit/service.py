@@ -26,6 +26,8 @@ ACTIONS = (
     "patient.limits.update",
     "patient.assignments.update",
     "patient.timeline.read",
+    "patient.identification.create",
+    "patient.identification.read",
     "session.start",
     "session.stop",
     "session.estop",

@@ -3,8 +3,9 @@
 from backend.audit.models import AuditEntry
 from backend.auth.models import AuthSession, LoginFailure
 from backend.database.core import Base
+from backend.identification.models import Identification
 from backend.patient.models import Patient, PatientAssignment
 from backend.session.models import SessionRecord
 from backend.user.models import User
 
-__all__ = ["Base", "AuditEntry", "AuthSession", "LoginFailure", "Patient", "PatientAssignment", "SessionRecord", "User"]
+__all__ = ["Base", "AuditEntry", "AuthSession", "LoginFailure", "Patient", "PatientAssignment", "SessionRecord", "User", "Identification"]

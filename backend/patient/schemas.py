@@ -176,3 +176,4 @@ class TimelineItem(BaseModel):
     at: datetime
     title: str
     session_id: str | None = None
+    identification_id: int | None = None

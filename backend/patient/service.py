@@ -14,6 +14,7 @@ from sqlalchemy.orm import Session, aliased
 
 from backend.audit.models import AuditEntry
 from backend.patient.anthropometrics import SOURCE, estimate_segments
+from backend.identification.models import Identification
 from backend.patient.models import Patient, PatientAssignment
 from backend.patient.schemas import (
     Assignments,
@@ -200,6 +201,12 @@ def timeline(db: Session, *, patient: Patient) -> list[TimelineItem]:
     for s in db.scalars(select(SessionRecord).where(SessionRecord.patient_id == patient.id)):
         items.append(
             TimelineItem(kind="session", at=as_utc(s.started_at), title=f"{s.mode} session on {s.device_id} ({s.state})", session_id=s.id)
+        )
+    for row in db.scalars(select(Identification).where(Identification.patient_id == patient.id)):
+        configs = ", ".join(row.configurations)
+        items.append(
+            TimelineItem(kind="identification", at=as_utc(row.created_at), title=f"Leg identification ({configs}): {row.status}",
+                         identification_id=row.id)
         )
     changes = db.scalars(
         select(AuditEntry).where(AuditEntry.patient_id == patient.id, AuditEntry.action == "patient.limits.update")

@@ -36,6 +36,9 @@ POLICY: dict[tuple[str, str], set[str] | None] = {
     ("PUT", "/api/patients/{patient_id}/limits"): CARERS,
     ("PUT", "/api/patients/{patient_id}/assignments"): ADMIN,
     ("GET", "/api/patients/{patient_id}/timeline"): ALL,
+    ("POST", "/api/patients/{patient_id}/identifications"): CARERS,
+    ("GET", "/api/patients/{patient_id}/identifications"): ALL,
+    ("GET", "/api/identifications/{identification_id}"): ALL,
     ("GET", "/api/audit"): ADMIN,
     ("GET", "/api/devices"): ALL,
     ("GET", "/api/devices/{device_id}"): ALL,
@@ -55,6 +58,10 @@ POLICY: dict[tuple[str, str], set[str] | None] = {
     ("POST", "/api/stability/map"): ALL,
     ("POST", "/api/stability/check"): ALL,
     ("POST", "/api/stability/root-locus"): ALL,
+    ("POST", "/api/assist/design"): ALL,
+    ("GET", "/api/sessions/{session_id}/emg/summary"): ALL,
+    ("GET", "/api/sessions/{session_id}/emg/series"): ALL,
+    ("GET", "/api/emg/compare"): ALL,
     ("GET", "/{path}"): PUBLIC,  # the SPA's files
 }
 WEBSOCKETS = {"/api/sessions/{session_id}/stream": ALL}
@@ -125,7 +132,7 @@ def world(api):
     )
     assert r.status_code == 200, r.text
     return {"patient_id": patient["id"], "user_id": users["viewer"], "device_id": "no-rig",
-            "session_id": "00000000-0000-0000-0000-000000000000", "path": "index.html"}
+            "session_id": "00000000-0000-0000-0000-000000000000", "identification_id": 999999, "path": "index.html"}
 
 
 @pytest.mark.parametrize("who", [None, "viewer", "therapist", "admin"])

@@ -1,0 +1,145 @@
+"""Identifications of a patient: validate the records, fit them off the web
+process, keep the result in the patient's history.
+
+The fit (seconds for 4 x 20 s at 1 kHz) runs in the compute pool
+(:mod:`backend.compute`); the row is written as ``running`` first, so the
+history shows it at once, and completed (``done`` or ``failed``) when the fit
+returns.
+"""
+
+from __future__ import annotations
+
+import io
+
+from sqlalchemy import select
+from sqlalchemy.orm import Session
+
+from backend.identification.models import Identification
+from backend.identification.records import RecordError, read_record_csv
+from backend.identification.subject import SubjectError, subject_from_dict
+from backend.patient.models import Patient
+from backend.timeutil import utcnow
+
+__all__ = [
+    "IdentificationInputError",
+    "subject_of",
+    "parse_records",
+    "fit_job",
+    "start",
+    "finish",
+    "history",
+    "mark_interrupted",
+]
+
+#: Largest upload: four 20 s records at 1 kHz are about 3 MB of CSV.
+MAX_RECORDS = 8
+MAX_CSV_CHARS = 4_000_000
+
+
+class IdentificationInputError(ValueError):
+    """Records or subject data that cannot be fitted (the message names the record and row)."""
+
+
+def subject_of(patient: Patient, overrides: dict | None = None) -> dict:
+    """The subject mapping of ``rehab identify`` from the patient's anthropometrics.
+
+    Examples
+    --------
+    >>> p = Patient(anthropometrics={"segments": {s: {"length_m": 0.4, "mass_kg": 5.0, "com_ratio": 0.45}
+    ...                                            for s in ("thigh", "shank", "foot")}})
+    >>> subject_of(p)["shank_com_ratio"]
+    0.45
+    """
+    segments = (patient.anthropometrics or {}).get("segments", {})
+    subject: dict = {}
+    for name in ("thigh", "shank", "foot"):
+        seg = segments.get(name)
+        if seg is None:
+            raise IdentificationInputError(f"the patient's anthropometrics have no {name} segment")
+        subject[f"{name}_length_m"] = float(seg["length_m"])
+        subject[f"{name}_mass_kg"] = float(seg["mass_kg"])
+        subject[f"{name}_com_ratio"] = float(seg.get("com_ratio", 0.5))
+    subject.update(overrides or {})
+    return subject
+
+
+def parse_records(items: list[tuple[str, str]]):
+    """Read and validate ``(configuration, csv_text)`` pairs.
+
+    Raises
+    ------
+    IdentificationInputError
+        An unknown configuration, missing columns, NaN, time that does not
+        increase, a displacement beyond the safe limit, too many or too large
+        records; the message names the record (``record 2``) and the row.
+    """
+    if not items:
+        raise IdentificationInputError("give at least one record")
+    if len(items) > MAX_RECORDS:
+        raise IdentificationInputError(f"at most {MAX_RECORDS} records per identification")
+    records = []
+    for i, (configuration, text) in enumerate(items, start=1):
+        if len(text) > MAX_CSV_CHARS:
+            raise IdentificationInputError(f"record {i}: larger than {MAX_CSV_CHARS} characters")
+        stream = io.StringIO(text)
+        stream.name = f"record {i}"
+        try:
+            records.append(read_record_csv(stream, configuration))
+        except (RecordError, ValueError) as exc:
+            raise IdentificationInputError(str(exc)) from None
+    return records
+
+
+def fit_job(items: list[tuple[str, str]], subject: dict) -> dict:
+    """Parse and fit in a compute worker: the pooled fit and the 3-parameter foot
+    model for comparison, as JSON-ready dictionaries (traces decimated)."""
+    from backend.identification.pem import fit_foot_model, fit_pooled
+
+    records = parse_records(items)
+    try:
+        leg = subject_from_dict(subject)
+    except SubjectError as exc:
+        raise IdentificationInputError(str(exc)) from None
+    pooled = fit_pooled(records, leg)
+    foot = fit_foot_model(records)
+    return {**pooled.to_dict(traces=True), "foot_model": foot.to_dict()}
+
+
+def start(db: Session, *, patient: Patient, user_id: int, source: str, configurations: list[str]) -> Identification:
+    """Write the ``running`` row (committed by the caller with its audit entry)."""
+    row = Identification(
+        patient_id=patient.id, created_by=user_id, source=source, status="running", configurations=configurations
+    )
+    db.add(row)
+    db.flush()
+    return row
+
+
+def finish(db: Session, *, identification_id: int, result: dict | None = None, error: str | None = None) -> None:
+    """Complete a row with its result or its error."""
+    row = db.get(Identification, identification_id)
+    if row is None:
+        return
+    row.finished_at = utcnow()
+    row.status = "failed" if error else "done"
+    row.error = error[:500] if error else None
+    row.result = result
+    db.commit()
+
+
+def history(db: Session, *, patient_id: int) -> list[Identification]:
+    """The patient's identifications, newest first."""
+    return list(
+        db.scalars(
+            select(Identification).where(Identification.patient_id == patient_id).order_by(Identification.created_at.desc())
+        )
+    )
+
+
+def mark_interrupted(db: Session) -> int:
+    """At start-up: rows still ``running`` lost their fit with the last process."""
+    rows = list(db.scalars(select(Identification).where(Identification.status == "running")))
+    for row in rows:
+        row.status, row.error, row.finished_at = "failed", "interrupted: the backend stopped during the fit", utcnow()
+    db.commit()
+    return len(rows)

@@ -1,0 +1,167 @@
+"""Routes of a patient's identifications.
+
+``POST /api/patients/{patient_id}/identifications``  records (CSV text per
+configuration) in; validated at once (422 naming the record and the row,
+nothing stored), then fitted in the compute pool: 202 with the ``running`` row.
+``GET  /api/patients/{patient_id}/identifications``  the history (trend view).
+``GET  /api/identifications/{identification_id}``    one, with the fit's traces.
+
+Therapists assigned to the patient (and admins) identify; whoever may see the
+patient may read. Every call is audited.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+from datetime import datetime
+from typing import Any
+
+from fastapi import APIRouter, Depends, HTTPException, Request
+from pydantic import BaseModel, ConfigDict, Field
+from sqlalchemy.orm import Session
+
+from backend.audit.service import record
+from backend.auth.dependencies import client_ip, get_db, require_role
+from backend.compute import ComputePool, ComputeUnavailable
+from backend.identification.models import Identification
+from backend.identification.service import (
+    MAX_RECORDS,
+    IdentificationInputError,
+    finish,
+    fit_job,
+    history,
+    parse_records,
+    start,
+    subject_of,
+)
+from backend.ids import PathId
+from backend.patient.service import PatientNotFound, visible_patient
+from backend.timeutil import as_utc
+from backend.user.models import ROLES, User
+
+__all__ = ["router", "IdentificationCreate", "IdentificationRead"]
+
+log = logging.getLogger(__name__)
+router = APIRouter(tags=["identification"])
+anyone = require_role(*ROLES)
+carers = require_role("admin", "therapist")
+
+
+class RecordUpload(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    configuration: str = Field(min_length=1, max_length=64, description="1-4 of Table 1, or custom:th1,th2,th3 (deg)")
+    csv: str = Field(min_length=1, description="columns t_s,force_N,displacement_m")
+
+
+class IdentificationCreate(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    records: list[RecordUpload] = Field(min_length=1, max_length=MAX_RECORDS)
+    subject: dict[str, float] | None = Field(default=None, description="overrides of the subject data from the profile")
+
+
+class IdentificationRead(BaseModel):
+    id: int
+    patient_id: int
+    created_by: int
+    created_at: datetime
+    finished_at: datetime | None
+    source: str
+    status: str
+    error: str | None
+    configurations: list[str]
+    result: dict[str, Any] | None
+
+
+def _read(row: Identification, *, traces: bool) -> IdentificationRead:
+    result = row.result
+    if result is not None and not traces:
+        result = {k: v for k, v in result.items() if k != "fit"} | {
+            "fit": {k: v for k, v in result.get("fit", {}).items() if k != "records"}
+        }
+    return IdentificationRead(
+        id=row.id,
+        patient_id=row.patient_id,
+        created_by=row.created_by,
+        created_at=as_utc(row.created_at),
+        finished_at=as_utc(row.finished_at) if row.finished_at else None,
+        source=row.source,
+        status=row.status,
+        error=row.error,
+        configurations=list(row.configurations),
+        result=result,
+    )
+
+
+def _patient(db: Session, user: User, patient_id: int, *, treat: bool = False):
+    try:
+        return visible_patient(db, user=user, patient_id=patient_id, treat=treat)
+    except PatientNotFound as exc:
+        raise HTTPException(404, "unknown patient") from exc
+
+
+async def _fit_and_store(request: Request, identification_id: int, items: list[tuple[str, str]], subject: dict) -> None:
+    pool: ComputePool = request.app.state.compute
+    db_factory = request.app.state.db
+    try:
+        result = await pool.run(fit_job, items, subject)
+        error = None
+    except (IdentificationInputError, ComputeUnavailable) as exc:
+        result, error = None, str(exc)
+    except Exception as exc:  # a fit that blew up must still end its row, and say so
+        log.exception("identification %s failed", identification_id)
+        result, error = None, f"the fit failed ({type(exc).__name__})"
+
+    def store() -> None:
+        with db_factory.session() as db:
+            finish(db, identification_id=identification_id, result=result, error=error)
+
+    await asyncio.to_thread(store)
+
+
+@router.post("/api/patients/{patient_id}/identifications", status_code=202, response_model=IdentificationRead, responses={404: {}})
+async def create_route(
+    patient_id: PathId, spec: IdentificationCreate, request: Request, db: Session = Depends(get_db), user: User = Depends(carers)
+):
+    items = [(r.configuration, r.csv) for r in spec.records]
+
+    def begin() -> tuple[Identification, dict]:
+        patient = _patient(db, user, patient_id, treat=True)
+        try:
+            subject = subject_of(patient, spec.subject)
+            parse_records(items)  # every check before anything is stored
+        except IdentificationInputError as exc:
+            raise HTTPException(422, str(exc)) from None
+        row = start(db, patient=patient, user_id=user.id, source="upload", configurations=[c for c, _ in items])
+        record(db, action="patient.identification.create", actor=user, target_type="identification", target_id=row.id,
+               patient_id=patient.id, ip=client_ip(request))
+        return row, subject
+
+    row, subject = await asyncio.to_thread(begin)
+    task = asyncio.create_task(_fit_and_store(request, row.id, items, subject))
+    request.app.state.background_tasks.add(task)
+    task.add_done_callback(request.app.state.background_tasks.discard)
+    return _read(row, traces=False)
+
+
+@router.get("/api/patients/{patient_id}/identifications", response_model=list[IdentificationRead], responses={404: {}})
+def list_route(patient_id: PathId, request: Request, db: Session = Depends(get_db), user: User = Depends(anyone)):
+    patient = _patient(db, user, patient_id)
+    rows = [_read(row, traces=False) for row in history(db, patient_id=patient.id)]
+    record(db, action="patient.identification.read", actor=user, target_type="patient", target_id=patient.id,
+           patient_id=patient.id, ip=client_ip(request))
+    return rows
+
+
+@router.get("/api/identifications/{identification_id}", response_model=IdentificationRead, responses={404: {}})
+def read_route(identification_id: PathId, request: Request, db: Session = Depends(get_db), user: User = Depends(anyone)):
+    row = db.get(Identification, identification_id)
+    if row is None:
+        raise HTTPException(404, "unknown identification")
+    _patient(db, user, row.patient_id)  # 404 too when the patient is not the user's to see
+    found = _read(row, traces=True)
+    record(db, action="patient.identification.read", actor=user, target_type="identification", target_id=row.id,
+           patient_id=row.patient_id, ip=client_ip(request))
+    return found
