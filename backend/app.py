@@ -20,6 +20,7 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import FileResponse, JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
+from backend.assist.views import router as assist_router
 from backend.audit.views import router as audit_router
 from backend.auth.service import AuthPolicy
 from backend.auth.views import router as auth_router
@@ -33,6 +34,8 @@ from backend.recording.views import router as recording_router
 from backend.user.views import router as user_router
 from backend.device.service import DeviceRegistry
 from backend.device.views import router as device_router
+from backend.emg.views import compare_router as emg_compare_router
+from backend.emg.views import router as emg_router
 from backend.session.admittance import InnerPdGains
 from backend.session.service import SessionManager
 from backend.session.views import router as session_router
@@ -106,6 +109,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     for router in (auth_router, user_router, patient_router, audit_router, device_router, session_router, recording_router):
         app.include_router(router)
     app.include_router(stability_router)
+    for router in (assist_router, emg_router, emg_compare_router):
+        app.include_router(router)
     app.include_router(identification_router)
 
     app.add_middleware(AccessLog)

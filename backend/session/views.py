@@ -152,6 +152,8 @@ async def stream_session(websocket: WebSocket, session_id: str) -> None:
     loop = asyncio.get_running_loop()
     last_status = 0.0
     last_state = None
+    emg = getattr(runner, "emg", None)  # the knee exoskeleton's live EMG
+    emg_cursors = emg.cursors() if emg is not None else None
     try:
         while True:
             finished = runner.state.finished  # read first, so the last samples still go out
@@ -160,6 +162,10 @@ async def stream_session(websocket: WebSocket, session_id: str) -> None:
                 chunk = buffer.columns(samples[start : start + MAX_SAMPLES_PER_MESSAGE])
                 await websocket.send_text(json.dumps({"type": "telemetry", "samples": chunk}))
                 await asyncio.sleep(0)
+            if emg is not None:
+                message, emg_cursors = emg.message_since(emg_cursors)
+                if message is not None:
+                    await websocket.send_text(json.dumps(message))
             now = loop.time()
             if finished or runner.state != last_state or now - last_status >= STATUS_INTERVAL_S:
                 last_state, last_status = runner.state, now

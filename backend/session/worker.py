@@ -149,6 +149,8 @@ class SessionProcess:
             spec.law.channels, capacity=max(2000, int(20.0 / spec.period_s)), viewer_channels=spec.law.viewer_channels
         )
         self.telemetry_rejects = 0
+        # Live EMG for the viewers (knee exoskeleton): filtered here, in the web process.
+        self.emg = None  # backend.emg.live.EmgRelay
         self._running = threading.Event()
         self._finished = threading.Event()
         self._send_lock = threading.Lock()
@@ -177,6 +179,11 @@ class SessionProcess:
         self._telemetry_sub = self.zenoh.declare_subscriber(
             keys.session_key(self.spec.site, self.spec.session_id, "telemetry"), self._on_telemetry
         )
+        if spec.device_info.get("kind") == "knee_exo":
+            from backend.emg.live import EmgRelay  # scipy: the web process needs it, the loop's process not
+
+            self.emg = EmgRelay.for_device(spec.device_info)
+            self.emg.start(self.zenoh, keys.device_key(spec.site, spec.device_id, "emg"))
         self._process = ctx.Process(
             target=_worker_main, args=(self.spec, child), name=f"session-{self.spec.device_id}", daemon=True
         )
@@ -217,6 +224,8 @@ class SessionProcess:
             self._telemetry_sub.undeclare()
         except Exception:  # the Zenoh session may already be closed at shutdown
             pass
+        if self.emg is not None:
+            self.emg.stop()
         self.recorder.stop()  # after the worker: its last frames and events are in
         self._running.set()
         if self.on_finish is not None:

@@ -1,0 +1,153 @@
+"""HTTP API of the knee exoskeleton's assistance design (seed 000): ``/api/assist/...``.
+
+Include it in the app with::
+
+    from backend.assist.views import router as assist_router
+    app.include_router(assist_router)
+
+``POST /api/assist/design`` runs :func:`backend.assist.design.design` for one
+patient (the 1-DOF model of eq. 33-35 in the knee's own coordinates) in the
+compute pool, and adds what the design page draws: the integral admittance
+``|Y(jw)|`` and its phase for the unassisted limb (eq. 33), single-band OFAC
+and fuzzy OFAC (eq. 35 with the gains the schedule gives at each frequency),
+and the point-wise assistance ratio (eq. 38) of both, on a frequency grid.
+Infeasible input (a band without gains, a model that is not a limb) is a 422
+with the design's own message.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+import numpy as np
+from fastapi import APIRouter, Depends, HTTPException, Request
+from fastapi.responses import Response
+from pydantic import BaseModel, ConfigDict, Field
+
+from backend.auth.dependencies import require_role
+from backend.compute import ComputePool, ComputeUnavailable
+from backend.user.models import ROLES
+
+__all__ = ["router", "DesignRequest", "design_job", "bode_curves"]
+
+# For anyone logged in: the design shows no patient data.
+router = APIRouter(prefix="/api/assist", tags=["assist"], dependencies=[Depends(require_role(*ROLES))])
+
+#: Most grid frequencies a request may ask for.
+MAX_GRID_POINTS = 5000
+
+
+class DesignRequest(BaseModel):
+    """A patient's 1-DOF knee model and the design range; defaults are seed 000's Table 2."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+    I_h_kg_m2: float = Field(default=3.38, gt=0, le=1e3, description="limb inertia about the knee [kg m^2]")
+    B_h_N_m_s_per_rad: float = Field(default=3.5, ge=0, le=1e4, description="limb damping [N m s/rad]")
+    K_h_N_m_per_rad: float = Field(default=54.7, gt=0, le=1e5, description="limb stiffness [N m/rad]")
+    K_s_N_m_per_rad: float = Field(default=1905.0, gt=0, le=1e7, description="SEA stiffness at the knee [N m/rad]")
+    B_s_N_m_s_per_rad: float = Field(default=9.47, ge=0, le=1e5, description="SEA damping at the knee [N m s/rad]")
+    w_f_rad_s: float = Field(default=10.0, gt=0, le=100.0, description="top of the design range [rad/s]")
+    delta: float = Field(default=0.3, ge=0, lt=0.5, description="comfort bound on the relative phase lag")
+    n_points: int = Field(default=400, ge=20, le=MAX_GRID_POINTS, description="frequencies of the Bode grid")
+
+
+class _JobError(Exception):
+    """An HTTP error raised in a compute worker (``args``: status, message; picklable)."""
+
+
+def bode_curves(params, w_rad_s: np.ndarray, alpha, beta) -> tuple[np.ndarray, np.ndarray]:
+    """``|Y(jw)|`` [rad/(N m)] and its phase [rad] for gains ``alpha``, ``beta`` (scalars or per-frequency).
+
+    Examples
+    --------
+    >>> from backend.assist.admittance import TABLE2_PARAMS
+    >>> mag, ph = bode_curves(TABLE2_PARAMS, np.array([0.0]), 1.0, 0.0)
+    >>> round(float(mag[0]) * 54.7, 6), float(ph[0])
+    (1.0, 0.0)
+    """
+    from backend.assist.admittance import admittance
+
+    y = admittance(params, w_rad_s, alpha, beta)
+    # The phase of 1/(K - M w^2 + j B w) runs from 0 to -pi: unwrap so it never jumps.
+    return np.abs(y), np.unwrap(np.angle(y))
+
+
+def _grid(w_f: float, n: int, edges) -> np.ndarray:
+    # Log-spaced (a Bode plot) over two decades up to w_f, with the band edges in
+    # it so the bands' borders are drawn where they are.
+    w = np.geomspace(w_f / 100.0, w_f, n)
+    inner = [e for e in edges if 0 < e < w_f]
+    return np.unique(np.concatenate([w, np.asarray(inner, dtype=float)]))
+
+
+def _floats(a) -> list[float]:
+    return [float(v) for v in np.asarray(a, dtype=float)]
+
+
+def design_job(req: DesignRequest) -> str:
+    """The design and its curves as JSON text (runs in a compute worker).
+
+    Raises
+    ------
+    _JobError
+        422 with the design's message for infeasible or invalid input.
+    """
+    from backend.assist.admittance import InvalidParameters, OneDofParams, pointwise_assistance
+    from backend.assist.design import InfeasibleBand, design
+
+    try:
+        params = OneDofParams(req.I_h_kg_m2, req.B_h_N_m_s_per_rad, req.K_h_N_m_per_rad, req.K_s_N_m_per_rad, req.B_s_N_m_s_per_rad)
+        result = design(params, req.w_f_rad_s, req.delta)
+    except (InfeasibleBand, InvalidParameters) as exc:
+        raise _JobError(422, str(exc)) from None
+    except ValueError as exc:
+        raise _JobError(422, str(exc)) from None
+    out = result.as_dict()
+    w = _grid(req.w_f_rad_s, req.n_points, result.schedule.edges_rad_s)
+    a_sched, b_sched = result.schedule.evaluate(w)
+    ofac = (result.ofac.alpha, result.ofac.beta)
+    mag_u, ph_u = bode_curves(params, w, 1.0, 0.0)
+    mag_o, ph_o = bode_curves(params, w, *ofac)
+    mag_f, ph_f = bode_curves(params, w, a_sched, b_sched)
+    out["bode"] = {
+        "w_rad_s": _floats(w),
+        "magnitude_rad_per_N_m": {"unassisted": _floats(mag_u), "ofac": _floats(mag_o), "fuzzy_ofac": _floats(mag_f)},
+        "phase_rad": {"unassisted": _floats(ph_u), "ofac": _floats(ph_o), "fuzzy_ofac": _floats(ph_f)},
+        "pointwise_assistance": {
+            "ofac": _floats(pointwise_assistance(params, w, *ofac)),
+            "fuzzy_ofac": _floats(pointwise_assistance(params, w, a_sched, b_sched)),
+        },
+        "alpha": _floats(a_sched),
+        "beta_s": _floats(b_sched),
+    }
+    out["natural_frequency_rad_s"] = params.natural_frequency_rad_s
+    return json.dumps(out, allow_nan=False)
+
+
+async def _run(request: Request, job, req) -> Any:
+    pool = getattr(request.app.state, "compute", None)
+    if pool is None:  # an app without the lifespan's pool (e.g. a test app)
+        pool = request.app.state.compute = ComputePool()
+    try:
+        return await pool.run(job, req)
+    except _JobError as exc:
+        raise HTTPException(exc.args[0], exc.args[1]) from None
+    except ComputeUnavailable as exc:
+        raise HTTPException(503, str(exc)) from None
+
+
+@router.post("/design", responses={422: {}})
+async def design_route(req: DesignRequest, request: Request) -> Response:
+    """Fuzzy OFAC design for one patient, with Bode curves and point-wise assistance.
+
+    The body is the design of ``rehab assist design --json`` (bands, ``ofac``,
+    ``schedule``, ``assistance_ratio``, ``worst_pointwise_assistance``,
+    ``worst_phase_ratio``, ``membership``, ``stability_bounds`` ...) plus
+    ``bode``: ``w_rad_s``, ``magnitude_rad_per_N_m`` and ``phase_rad`` for
+    ``unassisted``, ``ofac``, ``fuzzy_ofac``, ``pointwise_assistance`` for
+    the two assisted ones, and the schedule's ``alpha`` and ``beta_s`` at
+    each frequency.
+    """
+    return Response(await _run(request, design_job, req), media_type="application/json")

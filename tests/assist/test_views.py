@@ -1,0 +1,80 @@
+"""``POST /api/assist/design``: the design with Bode curves, checked against eq. 33-35 and 38."""
+
+from __future__ import annotations
+
+import uuid
+
+import numpy as np
+import pytest
+from fastapi.testclient import TestClient
+
+from backend.app import create_app
+from backend.assist.admittance import TABLE2_PARAMS, admittance, pointwise_assistance
+from backend.assist.design import design
+from backend.config import Settings
+from backend.user.schemas import UserCreate
+from backend.user.service import create_user
+from tests.conftest import PASSWORD, USERS, free_port
+
+
+@pytest.fixture(scope="module")
+def client(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("assist-views")
+    settings = Settings(site=f"a{uuid.uuid4().hex[:8]}", zenoh_listen=[f"tcp/127.0.0.1:{free_port()}"], data_dir=tmp / "data",
+                        database_url=f"sqlite:///{tmp / 'rehab.db'}")
+    app = create_app(settings)
+    with TestClient(app) as c:
+        with app.state.db.session() as db:
+            for name, role in USERS.items():
+                create_user(db, spec=UserCreate(username=name, password=PASSWORD, role=role))
+            db.commit()
+        assert c.post("/api/auth/login", json={"username": "viewer", "password": PASSWORD}).status_code == 200
+        yield c
+
+
+def test_table2_design_with_bode_curves(client):
+    r = client.post("/api/assist/design", json={})  # the defaults are Table 2, w_f 10 rad/s, delta 0.3
+    assert r.status_code == 200, r.text
+    out = r.json()
+    ref = design(TABLE2_PARAMS, 10.0, 0.3)
+    assert [b["name"] for b in out["bands"]] == ["slow", "normal", "fast"]
+    assert out["ofac"]["alpha"] == pytest.approx(ref.ofac.alpha)
+    assert out["assistance_ratio"]["fuzzy_ofac"] >= out["assistance_ratio"]["ofac"] > 0
+    b = out["bode"]
+    w = np.array(b["w_rad_s"])
+    assert len(w) >= 400 and w[0] == pytest.approx(0.1) and w[-1] == pytest.approx(10.0) and np.all(np.diff(w) > 0)
+    for edge in out["membership"]["edges_rad_s"][1:-1]:
+        assert np.min(np.abs(w - edge)) < 1e-12  # band edges are on the grid
+    # independent evaluation of eq. 33 / 35 at the grid
+    y_u = admittance(TABLE2_PARAMS, w)
+    assert np.allclose(b["magnitude_rad_per_N_m"]["unassisted"], np.abs(y_u))
+    assert np.allclose(b["phase_rad"]["unassisted"], np.angle(y_u))  # no wrap below -pi for a 2nd order
+    y_o = admittance(TABLE2_PARAMS, w, ref.ofac.alpha, ref.ofac.beta)
+    assert np.allclose(b["magnitude_rad_per_N_m"]["ofac"], np.abs(y_o))
+    a, beta = np.array(b["alpha"]), np.array(b["beta_s"])
+    assert np.allclose(b["pointwise_assistance"]["fuzzy_ofac"], pointwise_assistance(TABLE2_PARAMS, w, a, beta))
+    pa_f = np.array(b["pointwise_assistance"]["fuzzy_ofac"])
+    pa_o = np.array(b["pointwise_assistance"]["ofac"])
+    assert pa_f.min() >= -1e-9 and pa_o.min() >= -1e-9  # eq. 36: never less admittance than unassisted
+    # near resonance fuzzy OFAC assists more than single-band OFAC (Fig. 11)
+    near = (w > 3.7) & (w < 4.0)
+    assert np.all(pa_f[near] > pa_o[near])
+    # the phase is a second-order lag: 0 to -180 degrees
+    assert -np.pi < min(b["phase_rad"]["fuzzy_ofac"]) and max(b["phase_rad"]["fuzzy_ofac"]) < 0
+
+
+def test_infeasible_and_invalid_input_is_422_with_the_message(client):
+    r = client.post("/api/assist/design", json={"B_h_N_m_s_per_rad": 0.0})
+    assert r.status_code == 422
+    assert "no gains satisfy" in r.json()["detail"][0]["msg"] and "no damping" in r.json()["detail"][0]["msg"]
+    r = client.post("/api/assist/design", json={"K_h_N_m_per_rad": -1})
+    assert r.status_code == 422 and r.json()["detail"][0]["loc"] == ["body", "K_h_N_m_per_rad"]
+    r = client.post("/api/assist/design", json={"delta": 0.6})
+    assert r.status_code == 422
+    r = client.post("/api/assist/design", json={"w_f_rad_s": 10, "surprise": 1})
+    assert r.status_code == 422
+
+
+def test_needs_a_login(client):
+    anonymous = TestClient(client.app)
+    assert anonymous.post("/api/assist/design", json={}).status_code == 401
