@@ -62,10 +62,6 @@ POLICY: dict[tuple[str, str], set[str] | None] = {
     ("GET", "/api/sessions/{session_id}/emg/summary"): ALL,
     ("GET", "/api/sessions/{session_id}/emg/series"): ALL,
     ("GET", "/api/emg/compare"): ALL,
-    ("POST", "/api/assist/design"): ALL,
-    ("GET", "/api/sessions/{session_id}/emg/summary"): ALL,
-    ("GET", "/api/sessions/{session_id}/emg/series"): ALL,
-    ("GET", "/api/emg/compare"): ALL,
     ("GET", "/{path}"): PUBLIC,  # the SPA's files
 }
 WEBSOCKETS = {"/api/sessions/{session_id}/stream": ALL}
