@@ -714,8 +714,15 @@ def simulate_nonlinear(
     exact, nonlinear remainder first-order held over each sample) solved as a
     fixed point over the whole record, each iteration vectorised over time;
     fast, so it is what the identification uses to fit the nonlinear model.
-    ``return_linear=True`` also returns the linear (ZOH, eq. 14) model's
-    displacement for the same force: ``(d_nonlinear, d_linear)``.
+    ``return_linear=True`` (this method only) also returns the linear (ZOH,
+    eq. 14) model's displacement for the same force: ``(d_nonlinear, d_linear)``.
+
+    Raises
+    ------
+    ValueError
+        For an unknown method, ``return_linear`` with another method, or when
+        the whole-record fixed point does not converge (an excitation far
+        outside the linear range).
 
     ``method="etd2"``: the exponential time-differencing RK2 scheme
     of Cox and Matthews, time-stepping the full nonlinear eq. 2 written as
@@ -724,6 +731,8 @@ def simulate_nonlinear(
     remainder ``n`` to second order.  ``method="rk4"``: classical RK4 with
     ``substeps`` steps per sample (the independent check of the former).
     """
+    if return_linear and method != "picard":
+        raise ValueError("return_linear needs method='picard'")
     force = np.atleast_2d(np.asarray(force_N, dtype=float))
     batch = force.shape[0]
     poses = np.array(np.broadcast_to(np.asarray(pose_rad, dtype=float), (batch, 3)))
