@@ -7,7 +7,13 @@ protocol's ``design_excitation``, ``DisplacementGuard`` and
 ``suggest_next_configuration``.  The CLI is ``rehab identify``.
 """
 
-from backend.identification.pem import IdentificationError, fit_foot_model, fit_pooled, fit_single
+from backend.identification.pem import (
+    IdentificationError,
+    fit_foot_model,
+    fit_foot_models_by_configuration,
+    fit_pooled,
+    fit_single,
+)
 from backend.identification.protocol import (
     DisplacementGuard,
     design_excitation,
@@ -24,6 +30,7 @@ __all__ = [
     "fit_pooled",
     "fit_single",
     "fit_foot_model",
+    "fit_foot_models_by_configuration",
     "DisplacementGuard",
     "design_excitation",
     "first_unsafe_sample",

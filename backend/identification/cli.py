@@ -26,7 +26,13 @@ import math
 import sys
 from pathlib import Path
 
-from backend.identification.pem import DEFAULT_FORCE_NOISE_STD_N, UNIDENTIFIABLE_REL_STD, IdentificationError, fit_foot_model, fit_pooled
+from backend.identification.pem import (
+    DEFAULT_FORCE_NOISE_STD_N,
+    UNIDENTIFIABLE_REL_STD,
+    IdentificationError,
+    fit_foot_models_by_configuration,
+    fit_pooled,
+)
 from backend.identification.records import SAFE_DISPLACEMENT_LIMIT_M, RecordError, parse_configuration, read_record_csv, record_to_csv
 from backend.identification.simulation import DEFAULT_BAND_HZ, NoiseSpec, simulate_record
 from backend.identification.subject import TABLE2_SUBJECT, SubjectError, load_subject
@@ -164,12 +170,7 @@ def _cmd_fit(args: argparse.Namespace) -> int:
     foot = None
     if args.foot_model:
         # Eq. 1 per configuration, as the paper fits it (one 1-DOF model cannot span poses).
-        foot = {}
-        for record in records:
-            label = record.configuration.label
-            group = [r for r in records if r.configuration.label == label]
-            if label not in foot:
-                foot[label] = fit_foot_model(group, validation_fraction=args.validation_fraction, force_noise_std_N=args.force_noise_std)
+        foot = fit_foot_models_by_configuration(records, validation_fraction=args.validation_fraction, force_noise_std_N=args.force_noise_std)
     if args.json:
         payload = result.to_dict(traces=args.traces)
         if foot is not None:

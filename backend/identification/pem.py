@@ -73,6 +73,7 @@ __all__ = [
     "fit_pooled",
     "fit_single",
     "fit_foot_model",
+    "fit_foot_models_by_configuration",
     "predict_displacement",
     "estimate_noise_std",
     "fisher_information",
@@ -689,6 +690,19 @@ def fit_foot_model(
         threshold=threshold,
         notes=notes,
     )
+
+
+def fit_foot_models_by_configuration(records: Sequence[Record], **kwargs) -> dict[str, IdentificationResult]:
+    """Eq. 1 fitted per configuration (the paper's comparison): ``{label: result}``.
+
+    One 1-DOF model cannot span several poses (its M, C, K are the leg seen
+    from the foot in one pose), so records are grouped by configuration.
+    ``kwargs`` go to :func:`fit_foot_model`.
+    """
+    groups: dict[str, list[Record]] = {}
+    for record in records:
+        groups.setdefault(record.configuration.label, []).append(record)
+    return {label: fit_foot_model(group, **kwargs) for label, group in groups.items()}
 
 
 def predict_displacement(subject: Subject, params: LegParameters, record: Record, *, nonlinear: bool = True) -> np.ndarray:
