@@ -91,9 +91,10 @@ def parse_records(items: list[tuple[str, str]]):
 
 
 def fit_job(items: list[tuple[str, str]], subject: dict) -> dict:
-    """Parse and fit in a compute worker: the pooled fit and the 3-parameter foot
-    model for comparison, as JSON-ready dictionaries (traces decimated)."""
-    from backend.identification.pem import fit_foot_model, fit_pooled
+    """Parse and fit in a compute worker: the pooled fit and, for comparison as the
+    paper does, the 3-parameter foot model per configuration, as JSON-ready
+    dictionaries (traces decimated)."""
+    from backend.identification.pem import fit_foot_models_by_configuration, fit_pooled
 
     records = parse_records(items)
     try:
@@ -101,8 +102,8 @@ def fit_job(items: list[tuple[str, str]], subject: dict) -> dict:
     except SubjectError as exc:
         raise IdentificationInputError(str(exc)) from None
     pooled = fit_pooled(records, leg)
-    foot = fit_foot_model(records)
-    return {**pooled.to_dict(traces=True), "foot_model": foot.to_dict()}
+    foot = fit_foot_models_by_configuration(records)
+    return {**pooled.to_dict(traces=True), "foot_model": {label: fit.to_dict() for label, fit in foot.items()}}
 
 
 def start(db: Session, *, patient: Patient, user_id: int, source: str, configurations: list[str]) -> Identification:

@@ -15,6 +15,7 @@ __all__ = [
     "PneumaticGains",
     "TrajectorySpec",
     "KneeAssistSettings",
+    "CableSettings",
     "SessionCreate",
     "SessionRead",
     "SessionStats",
@@ -68,9 +69,27 @@ class KneeAssistSettings(BaseModel):
     mean_rad: float = Field(default=0.35, ge=0, le=1.5)
 
 
+class CableSettings(BaseModel):
+    """Settings of a cable-robot session (seed 001; defaults: eq. 41 and Table 4).
+
+    ``alpha`` and ``K_tau`` set the resistance (or assistance): the share of
+    torque versus position opposition and the torque gain. The force limits are
+    narrowed to the robot's and the patient's.
+    """
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+    alpha: float = Field(default=0.8, ge=0, le=1)
+    K_tau: float = Field(default=0.8, ge=0, le=5)
+    N_d: int = Field(default=2, ge=1, le=50)
+    f_min_N: float = Field(default=0.1, ge=0, le=1000)
+    f_max_N: float = Field(default=100.0, gt=0, le=1000)
+    df_max_N: float = Field(default=2.0, gt=0, le=1000)
+
+
 class SessionCreate(BaseModel):
     """A session on any device kind: ``gains`` and ``trajectory`` for the pneumatic
-    rig, ``assist`` for the knee exoskeleton."""
+    rig, ``assist`` for the knee exoskeleton, ``resist`` for the cable robot."""
 
     model_config = ConfigDict(extra="forbid")
 
@@ -80,6 +99,7 @@ class SessionCreate(BaseModel):
     gains: PneumaticGains | None = None
     trajectory: TrajectorySpec = TrajectorySpec()
     assist: KneeAssistSettings | None = None
+    resist: CableSettings | None = None
 
 
 class SessionStats(BaseModel):
@@ -116,6 +136,7 @@ class SessionRead(BaseModel):
     gains: PneumaticGains | None
     trajectory: TrajectorySpec
     assist: KneeAssistSettings | None = None
+    resist: CableSettings | None = None
     period_s: float
     started_at: datetime
     stopped_at: datetime | None

@@ -21,8 +21,10 @@ from backend.device.service import DeviceRegistry
 from backend.patient.service import PatientNotFound, visible_patient
 from backend.session.admittance import AdmittanceGains, InnerPdGains
 from backend.session.models import SessionRecord
+from backend.session.cable_law import cable_law_spec
 from backend.session.knee_law import knee_law_spec
 from backend.session.schemas import (
+    CableSettings,
     DeviceFlags,
     KneeAssistSettings,
     PneumaticGains,
@@ -118,6 +120,7 @@ class Session:
             gains=self.spec.gains,
             trajectory=self.spec.trajectory,
             assist=self.spec.assist,
+            resist=self.spec.resist,
             period_s=self.period_s,
             started_at=self.started_at,
             stopped_at=self.stopped_at,
@@ -158,10 +161,12 @@ def read_record(record: SessionRecord, period_s: float | None = None) -> Session
         mode=record.mode,
         state=record.state,
         device_kind=record.device_kind,
-        # The knee exoskeleton's row keeps its settings and design under "assist".
-        gains=None if "assist" in (record.gains or {}) else record.gains,
+        # The knee exoskeleton's and the cable robot's rows keep their settings
+        # under "assist" and "resist" (see _stored_settings).
+        gains=record.gains if record.device_kind == "pneumatic" else None,
         trajectory=record.trajectory,
         assist=(record.gains or {}).get("assist"),
+        resist=(record.gains or {}).get("resist"),
         period_s=period_s or (record.stats or {}).get("period_s", 0.0),
         started_at=as_utc(record.started_at),
         stopped_at=as_utc(record.stopped_at) if record.stopped_at else None,
@@ -171,6 +176,15 @@ def read_record(record: SessionRecord, period_s: float | None = None) -> Session
         device_flags=DeviceFlags(safe_state=True, estop_latched=record.state == "estopped", watchdog_tripped=True),
         recording=RecordingInfo(available=bool(path and path.is_file()), duration_s=record.recording_duration_s),
     )
+
+
+def _stored_settings(kind: str, settings: dict) -> dict:
+    """What a session's row keeps in its ``gains`` column, per device kind."""
+    if kind == "pneumatic":
+        return settings["gains"]
+    if kind == "knee_exo":
+        return {"assist": settings["assist"], "design": settings["design"]}
+    return {"resist": settings["resist"], "limits": settings["limits"]}
 
 
 class SessionManager:
@@ -221,17 +235,21 @@ class SessionManager:
         if info is None:
             raise SessionError(409, f"device {spec.device_id!r} does not answer")
         kind = info.get("kind")
-        if kind not in ("pneumatic", "knee_exo"):
+        if kind not in ("pneumatic", "knee_exo", "cable"):
             raise SessionError(422, f"no controller for device kind {kind!r} yet")
         if info.get("status", {}).get("estop_latched"):
             raise SessionError(409, f"device {spec.device_id!r} has its e-stop latched; re-arm it first")
         simulated = bool(info.get("simulated"))
         if kind == "pneumatic":
             law, settings = self._pneumatic_law(spec, info=info, patient_limits=patient_limits, simulated=simulated)
-        else:
+        elif kind == "knee_exo":
             if spec.assist is None:  # the defaults, kept with the session
                 spec = spec.model_copy(update={"assist": KneeAssistSettings()})
             law, settings = self._knee_law(spec, info=info, patient_limits=patient_limits)
+        else:
+            if spec.resist is None:
+                spec = spec.model_copy(update={"resist": CableSettings()})
+            law, settings = self._cable_law(spec, info=info, patient_limits=patient_limits)
         period_s = float(info["period_s"])
         session_id = str(uuid.uuid4())
         recording_path = self._recordings_dir / f"{session_id}.mcap"
@@ -276,7 +294,7 @@ class SessionManager:
                     device_id=spec.device_id,
                     device_kind=kind,
                     mode=spec.mode,
-                    gains=settings["gains"] if kind == "pneumatic" else {"assist": settings["assist"], "design": settings["design"]},
+                    gains=_stored_settings(kind, settings),
                     trajectory=spec.trajectory.model_dump(),
                     state="starting",
                     started_at=session.started_at,
@@ -303,8 +321,8 @@ class SessionManager:
         """The admittance law of seed 002, its gains checked against the robust region."""
         if spec.gains is None:
             raise SessionError(422, "a session on the pneumatic rig needs admittance gains")
-        if spec.assist is not None:
-            raise SessionError(422, "assist settings are for the knee exoskeleton, not the pneumatic rig")
+        if spec.assist is not None or spec.resist is not None:
+            raise SessionError(422, "the pneumatic rig takes admittance gains (not assist or resist settings)")
         limits = effective_limits(device_info=info, patient_limits=patient_limits)
         t = spec.trajectory
         self._check_gains(spec, simulated=simulated)
@@ -331,8 +349,8 @@ class SessionManager:
     def _knee_law(self, spec: SessionCreate, *, info: dict, patient_limits: dict):
         """Fuzzy OFAC (designed now for the patient), passive or resistive; every
         gain checked against eq. 36's bounds by the controller before it runs."""
-        if spec.gains is not None:
-            raise SessionError(422, "admittance gains are for the pneumatic rig; the knee exoskeleton takes assist settings")
+        if spec.gains is not None or spec.resist is not None:
+            raise SessionError(422, "the knee exoskeleton takes assist settings (not admittance gains or resist settings)")
         a = spec.assist
         try:
             law, design_summary = knee_law_spec(
@@ -342,6 +360,23 @@ class SessionManager:
             raise SessionError(422, str(exc)) from None
         settings = {"assist": a.model_dump(), "design": design_summary, "limits": {
             "knee_rom_rad": list(law.rom_rad), "max_torque_N_m": law.max_torque_N_m}}
+        return law, settings
+
+    def _cable_law(self, spec: SessionCreate, *, info: dict, patient_limits: dict):
+        """Estimation + impedance law + exact force distribution; limits narrowed to
+        the robot's and the patient's, every check before any motion."""
+        if spec.gains is not None or spec.assist is not None:
+            raise SessionError(422, "the cable robot takes resist settings (not admittance gains or assist settings)")
+        try:
+            law = cable_law_spec(mode=spec.mode, settings=spec.resist, device_info=info, patient_limits=patient_limits)
+        except ValueError as exc:  # GainError, LimitsError, GeometryError, ConfigError
+            raise SessionError(422, str(exc)) from None
+        lim = law.limits
+        settings = {
+            "resist": spec.resist.model_dump(),
+            "limits": {"f_min_N": lim.f_min_N, "f_max_N": lim.f_max_N, "df_max_N": lim.df_max_N,
+                       "rom_rad": [list(r) for r in law.rom_rad], "max_torque_Nm": law.max_torque_Nm},
+        }
         return law, settings
 
     def _check_gains(self, spec: SessionCreate, *, simulated: bool) -> None:
@@ -422,7 +457,7 @@ class SessionManager:
         """
         session = self.get(session_id=session_id)
         if session.device_kind != "pneumatic":
-            raise SessionError(422, "live gain changes are for the pneumatic rig; the knee exoskeleton's come from its design")
+            raise SessionError(422, f"live gain changes are for the pneumatic rig, not the {session.device_kind} device")
         if session.runner.state.value != "running":
             raise SessionError(409, f"session is {session.runner.state.value}, not running")
         proposed = session.spec.model_copy(update={"gains": gains})

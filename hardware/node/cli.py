@@ -7,7 +7,7 @@ import logging
 import signal
 import threading
 
-from hardware.node.plant import KNEE_EXO_PERIOD_S, make_plant
+from hardware.node.plant import CABLE_PERIOD_S, KNEE_EXO_PERIOD_S, make_plant
 from hardware.node.runtime import DeviceNode
 from hardware.profiles import load_rig_profile
 from hardware.protocol.keys import DEFAULT_SITE
@@ -16,14 +16,14 @@ from hardware.zenoh_config import DEFAULT_ROUTER_ENDPOINT, make_config
 
 __all__ = ["add_arguments", "run", "main"]
 
-DEFAULT_PERIODS_S = {"pneumatic": 0.016, "knee_exo": KNEE_EXO_PERIOD_S}
+DEFAULT_PERIODS_S = {"pneumatic": 0.016, "knee_exo": KNEE_EXO_PERIOD_S, "cable": CABLE_PERIOD_S}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--kind", required=True, choices=sorted(DEFAULT_PERIODS_S), help="device kind to simulate")
     parser.add_argument("--id", required=True, dest="device_id", help="device id, e.g. rig-1")
     parser.add_argument("--site", default=DEFAULT_SITE, help="site (clinic) name [demo]")
-    parser.add_argument("--period-s", type=float, default=None, help="control period in s [pneumatic: 0.016 = T_PWM; knee_exo: 0.010]")
+    parser.add_argument("--period-s", type=float, default=None, help="control period in s [pneumatic: 0.016 = T_PWM; knee_exo: 0.010; cable: 0.010]")
     parser.add_argument(
         "--connect", action="append", default=None, help=f"Zenoh endpoint of a router [{DEFAULT_ROUTER_ENDPOINT}]"
     )
@@ -31,7 +31,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--patient",
         default="none",
-        help="pneumatic: voluntary force none | constant:N | sine:N:HZ; knee_exo: swing:W[:WEAKNESS] | relaxed [none]",
+        help="pneumatic: voluntary force none | constant:N | sine:N:HZ; knee_exo: swing:W[:WEAKNESS] | relaxed; cable: effort | relaxed [none]",
     )
     parser.add_argument("--seed", type=int, default=0, help="sensor-noise seed [0]")
     parser.add_argument("--watchdog-periods", type=int, default=3, help="periods without command before safe state [3]")

@@ -13,12 +13,16 @@ from typing import Protocol
 import numpy as np
 
 from hardware.protocol.schemas import COMMAND_SCHEMAS, STATE_SCHEMAS, FrameSchema
+from hardware.sim.cable_robot import CableRobotConfig, CableRobotSimulator
 from hardware.sim.emg import CHANNELS as EMG_CHANNELS
 from hardware.sim.knee_exo import KneeExoSimConfig, KneeExoSimulator, PatientModel
 from hardware.sim.patient import VoluntaryForce
 from hardware.sim.pneumatic_rig import PneumaticRigConfig, PneumaticRigSimulator
 
-__all__ = ["Plant", "SimulatedPneumaticRig", "SimulatedKneeExo", "parse_knee_patient", "make_plant"]
+__all__ = ["Plant", "SimulatedPneumaticRig", "SimulatedKneeExo", "SimulatedCableRobot", "parse_knee_patient", "make_plant"]
+
+#: Control period of the cable robot: T of the paper's Table 4.
+CABLE_PERIOD_S = 0.01
 
 #: Control period of the simulated knee exoskeleton. The paper does not give the
 #: controller's rate (an Arduino Mega drives the stepper). 10 ms (100 Hz) samples
@@ -130,6 +134,45 @@ class SimulatedKneeExo:
         return first, block_mV * 1e-3
 
 
+class SimulatedCableRobot:
+    """The 4-cable leg robot of seed 001 and its patient as a :class:`Plant`.
+
+    ``patient="effort"`` (default) works along eq. 43 as eqs. 46-49 describe while
+    the robot is commanded, from the first command of a session on, and relaxes
+    when the robot falls to its safe state (nobody trains against a limp robot);
+    ``"relaxed"`` never produces torque (calibration, passive mode).
+    """
+
+    kind = "cable"
+    state_schema = STATE_SCHEMAS["cable"]
+    command_schema = COMMAND_SCHEMAS["cable"]
+
+    def __init__(self, config: CableRobotConfig, patient: str = "effort"):
+        if patient not in ("effort", "relaxed"):
+            raise ValueError(f"bad cable-robot patient {patient!r}: use effort or relaxed")
+        self.sim = CableRobotSimulator(config)
+        self.patient = patient
+        self._effort = False
+
+    def info(self) -> dict:
+        return {**self.sim.info(), "firmware": "sim-cable-1", "patient_model": self.patient}
+
+    def read(self) -> tuple[float, ...]:
+        return tuple(self.sim.measure())
+
+    def write(self, command: tuple[float, ...] | None) -> None:
+        if self.patient == "effort" and (command is not None) != self._effort:
+            self._effort = command is not None
+            if self._effort:
+                self.sim.start_patient_effort()
+            else:
+                self.sim.relax_patient()
+        self.sim.apply(command)
+
+    def advance(self, duration_s: float) -> None:
+        self.sim.advance(duration_s)
+
+
 def parse_knee_patient(text: str) -> PatientModel:
     """A knee-exo wearer from the command line.
 
@@ -161,7 +204,7 @@ def make_plant(kind: str, *, period_s: float, profile: dict | None = None, patie
     Parameters
     ----------
     kind : str
-        ``"pneumatic"`` or ``"knee_exo"``.
+        ``"pneumatic"``, ``"knee_exo"`` or ``"cable"``.
     period_s : float
         Control period (the PWM period for the pneumatic rig).
     profile : dict, optional
@@ -169,8 +212,11 @@ def make_plant(kind: str, *, period_s: float, profile: dict | None = None, patie
     patient : str
         The patient model: for the pneumatic rig a voluntary force
         (:meth:`VoluntaryForce.parse`), for the knee exoskeleton
-        :func:`parse_knee_patient` (``none`` means ``swing:3.8``).
+        :func:`parse_knee_patient` (``none`` means ``swing:3.8``), for the cable
+        robot ``effort`` (``none``) or ``relaxed``.
     """
+    if kind == "cable":
+        return SimulatedCableRobot(CableRobotConfig(period_s=period_s, seed=seed), "effort" if patient == "none" else patient)
     if kind == "knee_exo":
         wearer = parse_knee_patient("swing:3.8" if patient == "none" else patient)
         return SimulatedKneeExo(KneeExoSimConfig(period_s=period_s, seed=seed), wearer)

@@ -102,5 +102,31 @@ KNEE_EXO_COMMAND = FrameSchema(
     ),
 )
 
-STATE_SCHEMAS = {"pneumatic": PNEUMATIC_STATE, "knee_exo": KNEE_EXO_STATE}
-COMMAND_SCHEMAS = {"pneumatic": PNEUMATIC_COMMAND, "knee_exo": KNEE_EXO_COMMAND}
+# 4-cable 2-DOF leg robot of seed 001 (hardware.sim.cable_robot.CableMeasurement):
+# joint encoders, joint torque sensors (tau_net of the previous sample, eq. 13)
+# and the tensions the drives applied in the previous sample.
+CABLE_STATE = FrameSchema(
+    "cable",
+    (
+        ChannelSpec("t_s", "s", 0.0, 1e7),
+        ChannelSpec("theta_hip_rad", "rad", -3.2, 3.2),
+        ChannelSpec("theta_knee_rad", "rad", -3.2, 3.2),
+        ChannelSpec("omega_hip_rad_per_s", "rad/s", -50.0, 50.0),
+        ChannelSpec("omega_knee_rad_per_s", "rad/s", -50.0, 50.0),
+        ChannelSpec("tau_net_hip_Nm", "N m", -1000.0, 1000.0),
+        ChannelSpec("tau_net_knee_Nm", "N m", -1000.0, 1000.0),
+        ChannelSpec("f1_N", "N", 0.0, 500.0),
+        ChannelSpec("f2_N", "N", 0.0, 500.0),
+        ChannelSpec("f3_N", "N", 0.0, 500.0),
+        ChannelSpec("f4_N", "N", 0.0, 500.0),
+    ),
+)
+
+# The four cable tensions for the next sample (a cable cannot push).
+CABLE_COMMAND = FrameSchema(
+    "cable",
+    tuple(ChannelSpec(f"f{i}_N", "N", 0.0, 200.0) for i in range(1, 5)),
+)
+
+STATE_SCHEMAS = {"pneumatic": PNEUMATIC_STATE, "knee_exo": KNEE_EXO_STATE, "cable": CABLE_STATE}
+COMMAND_SCHEMAS = {"pneumatic": PNEUMATIC_COMMAND, "knee_exo": KNEE_EXO_COMMAND, "cable": CABLE_COMMAND}

@@ -38,7 +38,7 @@ def collect(backend, session_id: str, duration_s: float) -> tuple[dict[str, np.n
             if message["type"] == "telemetry":
                 for name, values in message["samples"].items():
                     columns.setdefault(name, []).extend(values)
-            else:
+            elif message["type"] == "session":
                 statuses.append(message["session"])
                 if message["session"]["state"] not in ("starting", "running"):
                     break

@@ -49,7 +49,8 @@ def test_pooled_identification_is_stored_with_its_intervals_and_shows_in_the_tim
     eq = done["result"]["equivalent"]
     assert eq["mass_kg"] > 0 and eq["stiffness_N_per_m"] > 0 and eq["damping_N_s_per_m"] > 0
     assert done["result"]["fit"]["records"][0]["traces"]["t_s"]  # the fit's traces, for the plot
-    assert done["result"]["foot_model"]["parameters"]
+    assert set(done["result"]["foot_model"]) == {"1", "2", "3", "4"}  # eq. 1 per configuration
+    assert done["result"]["foot_model"]["1"]["parameters"]
     history = backend.client.get(f"/api/patients/{pid}/identifications").json()
     assert [h["id"] for h in history] == [done["id"]] and "records" not in history[0]["result"]["fit"]
     timeline = backend.client.get(f"/api/patients/{pid}/timeline").json()

@@ -1,0 +1,193 @@
+"""The cable robot's session law (seed 001): torque estimation, impedance law,
+exact cable-force distribution, per sample.
+
+Wraps :class:`backend.resist.controller.CableController` for the session loop:
+the state frame is the robot's measurement (joint angles and rates, the torque
+sensors' tau_net of the previous sample, the applied tensions); the command is
+the four tensions, always within the session's force limits and step limit.
+The session ends when a joint leaves the patient's range of motion or the
+cables' joint torque exceeds the patient's limit; the robot's safe state ramps
+every cable down to its minimum tension.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+from backend.resist.controller import CableController, ControllerConfig
+from backend.resist.force_distribution import ForceLimits
+from backend.resist.impedance import ImpedanceGains
+from backend.session.law import LawFault
+
+__all__ = ["CableLawSpec", "CableLaw", "cable_law_spec", "ROM_MARGIN_RAD"]
+
+#: A joint may pass the patient's range of motion by this much before the session
+#: faults (tracking error of a resisted motion; about 3 deg).
+ROM_MARGIN_RAD = 0.05
+_JOINTS = ("hip", "knee")
+
+
+@dataclass(frozen=True)
+class CableLawSpec:
+    """Everything the cable law needs (picklable).
+
+    Parameters
+    ----------
+    gains : ImpedanceGains
+        Mode and gains of eqs. 21-25.
+    limits : ForceLimits
+        F_min, F_max, dF_max: the patient's and the device's, the narrower.
+    rom_rad : ((lo, hi), (lo, hi))
+        The patient's hip and knee range of motion.
+    max_torque_Nm : float
+        The patient's joint-torque limit (for the cables' torque at each joint).
+    innate_fit : dict or None
+        The patient's calibrated tau_m (``InnateTorqueFit.to_dict()``), if any.
+    """
+
+    gains: ImpedanceGains
+    limits: ForceLimits
+    rom_rad: tuple[tuple[float, float], tuple[float, float]]
+    max_torque_Nm: float
+    innate_fit: dict | None = None
+
+    kind = "cable"
+    channels = (
+        "t_s",
+        "theta_hip_rad",
+        "theta_knee_rad",
+        "theta_d_hip_rad",
+        "theta_d_knee_rad",
+        "tau_patient_hip_Nm",
+        "tau_patient_knee_Nm",
+        "tau_cable_hip_Nm",
+        "tau_cable_knee_Nm",
+        "tau_d_hip_Nm",
+        "tau_d_knee_Nm",
+        "f1_N",
+        "f2_N",
+        "f3_N",
+        "f4_N",
+        "sign_product_hip",
+        "sign_product_knee",
+        "opposition_share",
+    )
+    viewer_channels = channels
+
+    def controller_config(self, period_s: float) -> ControllerConfig:
+        fit = None
+        if self.innate_fit is not None:
+            from backend.resist.calibration import InnateTorqueFit
+
+            fit = InnateTorqueFit.from_dict(self.innate_fit)
+        return ControllerConfig(
+            gains=self.gains, limits=self.limits, period_s=period_s, range_of_motion_rad=self.rom_rad, innate_fit=fit
+        )
+
+    def build(self, period_s: float) -> "CableLaw":
+        return CableLaw(self, period_s)
+
+
+class CableLaw:
+    """One :meth:`CableController.step` per state frame, plus the patient's limits.
+
+    Raises
+    ------
+    ValueError
+        At construction (``GainError``, ``LimitsError``, ``GeometryError``,
+        ``ConfigError``): a configuration refused before any motion.
+    """
+
+    def __init__(self, spec: CableLawSpec, period_s: float):
+        self.spec = spec
+        self.controller = CableController(spec.controller_config(period_s))
+        self._rom = tuple((lo - ROM_MARGIN_RAD, hi + ROM_MARGIN_RAD) for lo, hi in spec.rom_rad)
+        self._opposing = 0
+        self._counted = 0
+
+    def set_gains(self, gains: Mapping[str, float]) -> None:
+        raise LawFault("the cable robot's gains are set at session start; start a new session to change them")
+
+    def control(self, values: tuple[float, ...], t_s: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        theta = (values[1], values[2])
+        for joint, angle, (lo, hi), (plo, phi) in zip(_JOINTS, theta, self._rom, self.spec.rom_rad):
+            if not lo <= angle <= hi:
+                raise LawFault(
+                    f"{joint} angle {math.degrees(angle):.0f} deg outside the patient's range "
+                    f"{math.degrees(plo):.0f}..{math.degrees(phi):.0f} deg"
+                )
+        out = self.controller.step(values)
+        for joint, torque in zip(_JOINTS, out.tau_cable_Nm):
+            if abs(torque) > self.spec.max_torque_Nm:
+                raise LawFault(f"cable torque at the {joint} {torque:.1f} N m beyond the patient's limit {self.spec.max_torque_Nm:.0f} N m")
+        # Opposition as the paper's Fig. 6c-d: samples where patient and cable torques have opposite signs.
+        for product in out.sign_product:
+            if product != 0:
+                self._counted += 1
+                self._opposing += product < 0
+        share = self._opposing / self._counted if self._counted else 0.0
+        f1, f2, f3, f4 = out.forces_N
+        row = (
+            t_s,
+            theta[0],
+            theta[1],
+            out.theta_d_rad[0],
+            out.theta_d_rad[1],
+            out.tau_p_hat_Nm[0],
+            out.tau_p_hat_Nm[1],
+            out.tau_cable_Nm[0],
+            out.tau_cable_Nm[1],
+            out.tau_d_Nm[0],
+            out.tau_d_Nm[1],
+            f1,
+            f2,
+            f3,
+            f4,
+            out.sign_product[0],
+            out.sign_product[1],
+            share,
+        )
+        return (f1, f2, f3, f4), row
+
+
+def cable_law_spec(*, mode: str, settings, device_info: dict, patient_limits: dict, innate_fit: dict | None = None) -> CableLawSpec:
+    """The cable law for a session, every check done now (before any motion).
+
+    Parameters
+    ----------
+    mode : str
+    settings : backend.session.schemas.CableSettings
+    device_info : dict
+        The robot's ``info`` (its hard force limit).
+    patient_limits : dict
+        ``rom_deg`` (hip, knee), ``max_interaction_force_N``, ``max_joint_torque_Nm``.
+    innate_fit : dict, optional
+        The patient's calibrated tau_m.
+
+    Raises
+    ------
+    ValueError
+        Infeasible force limits, gains out of range, a singular cable geometry
+        over the range of motion, or a reference motion outside it.
+    """
+    hard_max = float(device_info.get("hard_limits", {}).get("force_N", [0.0, math.inf])[1])
+    f_max = min(settings.f_max_N, hard_max, float(patient_limits["max_interaction_force_N"]))
+    limits = ForceLimits(f_min_N=settings.f_min_N, f_max_N=f_max, df_max_N=settings.df_max_N)
+    if mode == "passive":
+        gains = ImpedanceGains.passive()
+    elif mode == "active-assisted":
+        gains = ImpedanceGains.active_assisted(alpha=settings.alpha, K_tau=settings.K_tau)
+    else:
+        gains = ImpedanceGains.active_resistive(alpha=settings.alpha, K_tau=settings.K_tau, N_d=settings.N_d)
+    rom = patient_limits["rom_deg"]
+    # The robot's joints: hip flexion is negative in the paper's frame (eq. 43: 0 -> -60 deg).
+    rom_rad = (
+        (math.radians(-rom["hip"][1]), math.radians(-rom["hip"][0])),
+        (math.radians(rom["knee"][0]), math.radians(rom["knee"][1])),
+    )
+    spec = CableLawSpec(gains=gains, limits=limits, rom_rad=rom_rad,
+                        max_torque_Nm=float(patient_limits["max_joint_torque_Nm"]), innate_fit=innate_fit)
+    spec.build(float(device_info.get("period_s", 0.01)))  # the controller's own checks
+    return spec
