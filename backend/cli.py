@@ -19,9 +19,8 @@ from hardware.node import cli as device_cli
 
 __all__ = ["main"]
 
-# The rigs `rehab run` simulates (the knee exoskeleton and the cable robot join
-# when their simulators exist).
-SIMULATED_DEVICES = (("pneumatic", "rig-1"),)
+# The devices `rehab run` simulates: one of each kind.
+SIMULATED_DEVICES = (("pneumatic", "rig-1"), ("knee_exo", "exo-1"), ("cable", "cable-1"))
 
 
 # Analysis commands: (name, module, help). Each module has ``add_arguments(parser)``

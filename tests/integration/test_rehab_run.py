@@ -35,24 +35,24 @@ def test_rehab_run_lists_the_simulated_rig_within_10_s(site, tmp_path):
     try:
         lines = [process.stdout.readline().strip() for _ in range(2)]
         assert f"Rehab console: http://127.0.0.1:{http_port}" in lines
-        listed = None
-        while time.monotonic() - started < 10.0 and listed is None:
+        online: dict[str, str] = {}
+        while time.monotonic() - started < 10.0 and len(online) < 3:
             try:
                 if not client.cookies:
                     client.post("/api/auth/login", json={"username": "admin", "password": PASSWORD})
-                devices = client.get("/api/devices").json()
-                listed = next((d for d in devices if d["online"] and d["kind"] == "pneumatic"), None)
+                online = {d["kind"]: d["id"] for d in client.get("/api/devices").json() if d["online"]}
             except (httpx.TransportError, TypeError, KeyError):
                 pass
             time.sleep(0.1)
-        assert listed is not None and listed["id"] == "rig-1", "no pneumatic rig within 10 s"
+        # One simulated device of each kind.
+        assert online == {"pneumatic": "rig-1", "knee_exo": "exo-1", "cable": "cable-1"}, f"within 10 s: {online}"
         page = httpx.get(f"http://127.0.0.1:{http_port}/", timeout=2)
         assert page.status_code == 200 and "<div id=\"root\"" in page.text
     finally:
         client.close()
         process.send_signal(signal.SIGTERM)
         process.wait(timeout=10)
-    # The simulated device goes with it.
+    # The simulated devices go with it.
     time.sleep(0.5)
     deadline = time.monotonic() + 5.0
     while True:
