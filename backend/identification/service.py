@@ -29,6 +29,7 @@ __all__ = [
     "finish",
     "history",
     "mark_interrupted",
+    "latest_leg",
 ]
 
 #: Largest upload: four 20 s records at 1 kHz are about 3 MB of CSV.
@@ -144,3 +145,32 @@ def mark_interrupted(db: Session) -> int:
         row.status, row.error, row.finished_at = "failed", "interrupted: the backend stopped during the fit", utcnow()
     db.commit()
     return len(rows)
+
+
+def latest_leg(db: Session, *, patient_id: int) -> dict | None:
+    """The patient's latest identified leg at the foot, for the stability checks.
+
+    Returns
+    -------
+    dict or None
+        ``{"leg": {mass_kg, damping_N_s_per_m, stiffness_N_per_m}, "leg_std": {...},
+        "identification_id", "configuration"}`` from the newest ``done``
+        identification, or None when the patient has none.
+    """
+    row = db.scalars(
+        select(Identification)
+        .where(Identification.patient_id == patient_id, Identification.status == "done")
+        .order_by(Identification.created_at.desc(), Identification.id.desc())
+        .limit(1)
+    ).first()
+    equivalent = (row.result or {}).get("equivalent") if row is not None else None
+    if not equivalent:
+        return None
+    names = ("mass_kg", "damping_N_s_per_m", "stiffness_N_per_m")
+    std = equivalent.get("std") or {}
+    return {
+        "leg": {n: float(equivalent[n]) for n in names},
+        "leg_std": {n: float(std.get(n) or 0.0) for n in names},
+        "identification_id": row.id,
+        "configuration": equivalent.get("configuration"),
+    }

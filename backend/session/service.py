@@ -101,6 +101,7 @@ class Session:
     recording_path: Path
     simulated: bool = False
     device_kind: str = "pneumatic"
+    stability_leg: dict | None = None  # the identified leg the gains are checked against
     started_at: datetime = field(default_factory=utcnow)
     stopped_at: datetime | None = None
 
@@ -217,8 +218,13 @@ class SessionManager:
         self._sessions: dict[str, Session] = {}
         self._lock = threading.Lock()
 
-    def create(self, *, spec: SessionCreate, therapist_id: int, patient_limits: dict) -> Session:
+    def create(self, *, spec: SessionCreate, therapist_id: int, patient_limits: dict, patient_leg: dict | None = None) -> Session:
         """Start a session for a patient (access already checked by the caller).
+
+        ``patient_leg`` is the patient's identified leg at the foot
+        (:func:`backend.identification.service.latest_leg`); the pneumatic rig's
+        gains are checked against it within +-2 standard errors, or against the
+        rig profile's leg when there is none.
 
         Raises
         ------
@@ -241,7 +247,9 @@ class SessionManager:
             raise SessionError(409, f"device {spec.device_id!r} has its e-stop latched; re-arm it first")
         simulated = bool(info.get("simulated"))
         if kind == "pneumatic":
-            law, settings = self._pneumatic_law(spec, info=info, patient_limits=patient_limits, simulated=simulated)
+            law, settings = self._pneumatic_law(
+                spec, info=info, patient_limits=patient_limits, simulated=simulated, patient_leg=patient_leg
+            )
         elif kind == "knee_exo":
             if spec.assist is None:  # the defaults, kept with the session
                 spec = spec.model_copy(update={"assist": KneeAssistSettings()})
@@ -277,7 +285,8 @@ class SessionManager:
         )
         runner = SessionProcess(spec=worker, zenoh_session=self._zenoh, on_finish=self._on_finish)
         session = Session(
-            session_id, spec, runner, period_s, therapist_id, recording_path, simulated=simulated, device_kind=kind
+            session_id, spec, runner, period_s, therapist_id, recording_path, simulated=simulated, device_kind=kind,
+            stability_leg=settings.get("stability_leg"),
         )
         with self._lock:
             if record.busy_session_id is not None:
@@ -317,7 +326,7 @@ class SessionManager:
         self._save(session)
         return session
 
-    def _pneumatic_law(self, spec: SessionCreate, *, info: dict, patient_limits: dict, simulated: bool):
+    def _pneumatic_law(self, spec: SessionCreate, *, info: dict, patient_limits: dict, simulated: bool, patient_leg: dict | None):
         """The admittance law of seed 002, its gains checked against the robust region."""
         if spec.gains is None:
             raise SessionError(422, "a session on the pneumatic rig needs admittance gains")
@@ -325,7 +334,7 @@ class SessionManager:
             raise SessionError(422, "the pneumatic rig takes admittance gains (not assist or resist settings)")
         limits = effective_limits(device_info=info, patient_limits=patient_limits)
         t = spec.trajectory
-        self._check_gains(spec, simulated=simulated)
+        self._check_gains(spec, simulated=simulated, leg=patient_leg)
         if t.kind != "hold" and not (limits["x_c_m"][0] <= -abs(t.amplitude_m) and abs(t.amplitude_m) <= limits["x_c_m"][1]):
             raise SessionError(
                 422, f"trajectory amplitude {t.amplitude_m} m leaves the patient's stroke range {list(limits['x_c_m'])} m"
@@ -343,6 +352,8 @@ class SessionManager:
             "gains": g.model_dump(),
             "trajectory": t.model_dump(),
             "limits": {"x_c_m": list(limits["x_c_m"]), "max_force_N": limits["max_force_N"]},
+            # Which leg the gains were checked against (None: the rig profile's).
+            "stability_leg": patient_leg,
         }
         return law, settings
 
@@ -379,8 +390,10 @@ class SessionManager:
         }
         return law, settings
 
-    def _check_gains(self, spec: SessionCreate, *, simulated: bool) -> None:
-        """Refuse gains outside the robust stable region (422 with the nearest stable ones).
+    def _check_gains(self, spec: SessionCreate, *, simulated: bool, leg: dict | None = None) -> None:
+        """Refuse gains outside the robust stable region (422 with the nearest stable ones):
+        every actuator stiffness along the planned stroke and, when the patient has
+        an identified leg, every corner of its +-2 standard-error box.
 
         ``allow_unstable_on_simulators`` lets a simulated rig run them anyway: an
         engineer's switch to show instability (and the tests that must), never
@@ -391,6 +404,8 @@ class SessionManager:
         g, t = spec.gains, spec.trajectory
         verdict = check_gains(
             rig=self._rig_profile,
+            leg=leg["leg"] if leg else None,
+            leg_std=leg["leg_std"] if leg else None,
             stroke_range_m=planned_stroke_range_m(t.kind, t.amplitude_m),
             K_ad=g.K_ad_N_per_m,
             C_ad=g.C_ad_N_s_per_m,
@@ -461,7 +476,7 @@ class SessionManager:
         if session.runner.state.value != "running":
             raise SessionError(409, f"session is {session.runner.state.value}, not running")
         proposed = session.spec.model_copy(update={"gains": gains})
-        self._check_gains(proposed, simulated=session.simulated)
+        self._check_gains(proposed, simulated=session.simulated, leg=session.stability_leg)
         # Validated as AdmittanceGains, sent as the law's dict.
         checked = AdmittanceGains(gains.K_ad_N_per_m, gains.C_ad_N_s_per_m, gains.M_ad_kg)
         session.runner.change_gains(

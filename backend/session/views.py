@@ -17,6 +17,7 @@ from starlette.concurrency import run_in_threadpool
 
 from backend.audit.service import record
 from backend.auth.dependencies import client_ip, get_db, require_role, user_from_websocket
+from backend.identification.service import latest_leg
 from backend.patient.models import PatientAssignment
 from backend.patient.service import PatientNotFound, visible_patient
 from backend.session.models import SessionRecord
@@ -68,8 +69,9 @@ async def create_session(spec: SessionCreate, request: Request, db: DbSession = 
     except PatientNotFound as exc:
         raise HTTPException(404, "unknown patient") from exc
     # Querying the device and starting the worker block for a while: off the event loop.
+    leg = await run_in_threadpool(latest_leg, db, patient_id=patient.id)  # the identified leg, if any
     session = await run_in_threadpool(
-        _call, _manager(request).create, spec=spec, therapist_id=user.id, patient_limits=patient.limits
+        _call, _manager(request).create, spec=spec, therapist_id=user.id, patient_limits=patient.limits, patient_leg=leg
     )
     record(db, action="session.start", actor=user, target_type="session", target_id=session.id, patient_id=patient.id, ip=client_ip(request))
     return session.read()

@@ -438,6 +438,8 @@ def calibrate(verbose: bool = True) -> dict[str, Any]:
         "leg_damping_N_s_per_m": LEG_003["leg_damping_N_s_per_m"],
         "leg_stiffness_N_per_m": LEG_003["leg_stiffness_N_per_m"],
         "nominal_stiffness_N_per_m": t11["actuator_stiffness_N_per_m"],
+        # The enforcement margin of this rig (issue 5: 0.98 by default, set per rig).
+        "max_spectral_radius": 0.98,
         "calibration": {
             "targets": TARGETS,
             "achieved": {

@@ -136,6 +136,10 @@ def gain_distance(K_ad_1: float, C_ad_1: float, K_ad_2: float, C_ad_2: float) ->
     return math.hypot(du, dv)
 
 
+#: Spectral-radius bound when the rig profile sets none.
+DEFAULT_MAX_SPECTRAL_RADIUS = 0.98
+
+
 def _rig_from(rig: RigParameters | Mapping[str, Any] | str) -> RigParameters:
     if isinstance(rig, RigParameters):
         return rig
@@ -231,7 +235,7 @@ def check_gains(
     K_ad: float,
     C_ad: float,
     M_ad: float = 0.0,
-    max_spectral_radius: float = 0.98,
+    max_spectral_radius: float | None = None,
     stiffness_fixed: bool = False,
     geometry: CylinderGeometry = TABLE1_GEOMETRY,
 ) -> GainCheck:
@@ -256,9 +260,10 @@ def check_gains(
     K_ad, C_ad, M_ad : float
         Admittance stiffness [N/m], damping [N s/m], inertia [kg].
     max_spectral_radius : float, optional
-        Required bound on the closed-loop spectral radius (default 0.98: a
-        margin of 0.02, i.e. disturbances decay at least 2 % per 16 ms
-        period, by a factor 1/e in under 0.8 s).
+        Required bound on the closed-loop spectral radius. Default: the rig
+        profile's ``max_spectral_radius`` when ``rig`` is a profile (seed-002:
+        0.98), else 0.98: a margin of 0.02, i.e. disturbances decay at least
+        2 % per 16 ms period, by a factor 1/e in under 0.8 s.
     stiffness_fixed : bool, optional
         Use the rig's stiffness as is over the stroke (it was measured or
         overridden rather than computed from pressures).
@@ -292,6 +297,10 @@ def check_gains(
     K_ad, C_ad, M_ad = _check_gain("K_ad", K_ad), _check_gain("C_ad", C_ad), _check_gain("M_ad", M_ad)
     if K_ad == 0 and C_ad == 0 and M_ad == 0:
         raise ValueError("at least one of K_ad, C_ad, M_ad must be positive")
+    if max_spectral_radius is None:
+        profile = load_rig_profile(rig) if isinstance(rig, str) else rig
+        max_spectral_radius = float(profile.get("max_spectral_radius", DEFAULT_MAX_SPECTRAL_RADIUS)) if isinstance(
+            profile, Mapping) else DEFAULT_MAX_SPECTRAL_RADIUS
     if not (0.0 < float(max_spectral_radius) <= 1.0):
         raise ValueError("max_spectral_radius must be in (0, 1]")
     params = validate_rig_parameters(_rig_from(rig)).replace(M_ad_kg=M_ad)
