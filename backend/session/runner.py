@@ -295,6 +295,13 @@ class SessionRunner:
                 self._running.set()
             self._control(frame, ((frame.seq - seq0) % (1 << 32)) * period)
 
+    def _fault(self, reason: str) -> None:
+        # Takes effect at the next frame; no command goes out meanwhile, so the
+        # device's watchdog brings it to its safe state within 3 periods anyway.
+        with self._lock:
+            if self._stop_request is None:
+                self._stop_request = (SessionState.FAULTED, reason)
+
     def _control(self, frame: StateFrame, t_s: float) -> None:
         try:
             if self._pending_gains is not None:
@@ -304,9 +311,11 @@ class SessionRunner:
                 self._event("gain_change", **gains)
             values, row = self.law.control(frame.values, t_s)
         except LawFault as exc:
-            with self._lock:
-                if self._stop_request is None:
-                    self._stop_request = (SessionState.FAULTED, str(exc))
+            self._fault(str(exc))
+            return
+        except Exception as exc:  # a controller bug must end the session, not the loop thread
+            log.exception("control law failed on %s", self.device_id)
+            self._fault(f"controller error ({type(exc).__name__})")
             return
         clipped = False
         out = []

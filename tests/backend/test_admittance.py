@@ -37,3 +37,26 @@ def test_x_c_is_clipped_to_the_limits():
 def test_bad_gains_are_refused(bad):
     with pytest.raises(ValueError):
         AdmittanceGains(*bad)
+
+
+def test_a_failing_law_faults_the_session_instead_of_killing_the_loop():
+    """The loop catches a law's bug, stops commanding and reports why."""
+    from types import SimpleNamespace
+
+    from backend.session.runner import SessionRunner, SessionState
+
+    class BrokenLaw:
+        def set_gains(self, gains):
+            pass
+
+        def control(self, values, t_s):
+            raise ZeroDivisionError("bug")
+
+    # No Zenoh session: only the control step is exercised, never start().
+    runner = SessionRunner(
+        session=None, site="s", device_id="d", period_s=0.016, law=BrokenLaw(), kind="pneumatic",
+        channels=("t_s",), session_id="x",
+    )
+    runner._control(SimpleNamespace(values=(0.0,) * 6, seq=1, t_ns=0), 0.0)
+    assert runner._stop_request == (SessionState.FAULTED, "controller error (ZeroDivisionError)")
+    assert runner.stats.commands == 0
