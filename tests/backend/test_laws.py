@@ -1,0 +1,67 @@
+"""The session laws of the knee exoskeleton and the cable robot, without Zenoh:
+rows match their channels, and the patient's limits fault the session."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from backend.patient.schemas import default_limits
+from backend.session.cable_law import cable_law_spec
+from backend.session.knee_law import knee_law_spec
+from backend.session.law import LawFault
+from backend.session.schemas import CableSettings, KneeAssistSettings
+from hardware.node.plant import make_plant
+from hardware.protocol.schemas import COMMAND_SCHEMAS, STATE_SCHEMAS
+
+
+def _run(law, plant, period_s: float, n: int):
+    for i in range(n):
+        values = plant.read()
+        command, row = law.control(values, i * period_s)
+        plant.write(command)
+        plant.advance(period_s)
+    return command, row
+
+
+@pytest.mark.parametrize("mode", ["active-assisted", "active-resistive", "passive"])
+def test_knee_law_commands_within_the_schema_and_rows_match_channels(mode):
+    plant = make_plant("knee_exo", period_s=0.01)
+    spec, _summary = knee_law_spec(mode=mode, settings=KneeAssistSettings(), device_info=plant.info(), patient_limits=default_limits())
+    command, row = _run(spec.build(0.01), plant, 0.01, 300)
+    assert len(row) == len(spec.channels) and all(math.isfinite(v) for v in row)
+    for value, channel in zip(command, COMMAND_SCHEMAS["knee_exo"].channels):
+        assert channel.minimum <= value <= channel.maximum
+
+
+def test_knee_law_faults_outside_the_patients_range_of_motion():
+    plant = make_plant("knee_exo", period_s=0.01)
+    limits = default_limits() | {"rom_deg": {"hip": [-20.0, 120.0], "knee": [0.0, 30.0], "ankle": [-50.0, 20.0]}}
+    spec, _summary = knee_law_spec(mode="active-resistive", settings=KneeAssistSettings(), device_info=plant.info(), patient_limits=limits)
+    values = list(plant.read())
+    values[STATE_SCHEMAS["knee_exo"].index("knee_angle_rad")] = math.radians(40.0)
+    with pytest.raises(LawFault, match="outside the patient's range"):
+        spec.build(0.01).control(tuple(values), 0.0)
+
+
+@pytest.mark.parametrize("mode", ["active-resistive", "active-assisted", "passive"])
+def test_cable_law_keeps_tensions_in_limits_and_rows_match_channels(mode):
+    plant = make_plant("cable", period_s=0.01)
+    spec = cable_law_spec(mode=mode, settings=CableSettings(), device_info=plant.info(), patient_limits=default_limits())
+    command, row = _run(spec.build(0.01), plant, 0.01, 300)
+    assert len(row) == len(spec.channels) and all(math.isfinite(v) for v in row)
+    assert all(0.1 - 1e-9 <= f <= 100.0 + 1e-9 for f in command)
+
+
+def test_cable_law_faults_outside_the_range_and_refuses_bad_limits_before_motion():
+    plant = make_plant("cable", period_s=0.01)
+    spec = cable_law_spec(mode="active-resistive", settings=CableSettings(), device_info=plant.info(),
+                          patient_limits=default_limits())
+    values = list(plant.read())
+    values[2] = math.radians(150.0)  # knee beyond 135 deg
+    with pytest.raises(LawFault, match="knee angle"):
+        spec.build(0.01).control(tuple(values), 0.0)
+    with pytest.raises(ValueError, match="F_min"):
+        cable_law_spec(mode="active-resistive", settings=CableSettings(f_min_N=20.0, f_max_N=10.0),
+                       device_info=plant.info(), patient_limits=default_limits())
