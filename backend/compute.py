@@ -18,11 +18,16 @@ from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Callable
 
-__all__ = ["ComputePool", "ComputeUnavailable"]
+__all__ = ["ComputePool", "ComputeUnavailable", "JobError", "run_for_request"]
 
 
 class ComputeUnavailable(RuntimeError):
     """A worker died during the job (it may be retried)."""
+
+
+class JobError(Exception):
+    """An HTTP error a job raises in its worker: ``JobError(status, message)``
+    (plain ``args``, so it survives the trip back through pickle)."""
 
 
 def _warm() -> int:
@@ -91,3 +96,22 @@ class ComputePool:
         if self._executor is not None:
             self._executor.shutdown(wait=False, cancel_futures=True)
             self._executor = None
+
+
+async def run_for_request(request, fn: Callable[..., Any], *args: Any) -> Any:
+    """Run ``fn(*args)`` in the app's compute pool for a route.
+
+    A :class:`JobError` becomes that HTTP error, a dead worker a 503. An app
+    without the lifespan's pool (a test's bare app) gets one on first use.
+    """
+    from fastapi import HTTPException
+
+    pool = getattr(request.app.state, "compute", None)
+    if pool is None:
+        pool = request.app.state.compute = ComputePool()
+    try:
+        return await pool.run(fn, *args)
+    except JobError as exc:
+        raise HTTPException(exc.args[0], exc.args[1]) from None
+    except ComputeUnavailable as exc:
+        raise HTTPException(503, str(exc)) from None

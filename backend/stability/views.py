@@ -25,12 +25,12 @@ import json
 from typing import Any
 
 import numpy as np
-from fastapi import APIRouter, Depends, HTTPException, Request
+from fastapi import APIRouter, Depends, Request
 from fastapi.responses import Response
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from backend.auth.dependencies import require_role
-from backend.compute import ComputePool, ComputeUnavailable
+from backend.compute import JobError, run_for_request
 from backend.stability.admittance_loop import RigParameters, _stacked_roots
 from backend.stability.enforcement import check_gains
 from backend.stability.regions import (
@@ -199,21 +199,13 @@ def _json(payload: dict[str, Any]) -> str:
     return json.dumps(payload, allow_nan=False)
 
 
-class _JobError(Exception):
-    """An HTTP error raised in a compute worker (``args``: status, message; picklable)."""
+# Jobs raise JobError(status, message) in the worker; run_for_request maps it.
+_JobError = JobError
 
 
 async def _run(request: Request, job, req) -> Any:
     """``job(req)`` in the compute pool (off the web process: it streams live data)."""
-    pool = getattr(request.app.state, "compute", None)
-    if pool is None:  # an app without the lifespan's pool (e.g. a test app)
-        pool = request.app.state.compute = ComputePool()
-    try:
-        return await pool.run(job, req)
-    except _JobError as exc:
-        raise HTTPException(exc.args[0], exc.args[1]) from None
-    except ComputeUnavailable as exc:
-        raise HTTPException(503, str(exc)) from None
+    return await run_for_request(request, job, req)
 
 
 def _params(req: _RigRequest) -> tuple[RigParameters, dict[str, Any]]:
