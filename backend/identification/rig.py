@@ -27,8 +27,8 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from backend.identification.pem import fit_pooled
-from backend.identification.protocol import DisplacementGuard, design_excitation, suggest_next_configuration
+from backend.identification.pem import IdentificationError, fit_pooled
+from backend.identification.protocol import DisplacementGuard, ProtocolError, design_excitation, suggest_next_configuration
 from backend.identification.records import SAFE_DISPLACEMENT_LIMIT_M, Configuration, Record, parse_configuration
 from backend.identification.result import IdentificationResult
 from backend.identification.subject import Subject
@@ -46,6 +46,7 @@ __all__ = [
     "DEFAULT_FIRST_CONFIGURATION",
     "DEFAULT_RECORDS",
     "LIVE_DECIMATION",
+    "MIN_DURATION_S",
 ]
 
 #: Where a run without a configuration list starts: configuration 2 (knee bent
@@ -59,6 +60,10 @@ DEFAULT_RECORDS = 4
 LIVE_DECIMATION = 10
 #: Simulated time between two "exciting" progress reports.
 PROGRESS_EVERY_S = 0.25
+
+#: Shortest record of a run: the leg's slow modes are at 0.4-1.2 Hz, so a
+#: record must hold a period of them; with less the fit has nothing to stand on.
+MIN_DURATION_S = 2.0
 
 ProgressFn = Callable[["RigProgress"], None]
 
@@ -293,10 +298,10 @@ def run_configuration(
 
 
 def _check_plan(configurations: Sequence[str] | None, n_records: int, duration_s: float, sample_rate_hz: float) -> list[Configuration] | None:
-    if not (math.isfinite(duration_s) and duration_s > 0):
-        raise RigError(f"duration_s must be a positive number, got {duration_s!r}")
     if not (math.isfinite(sample_rate_hz) and sample_rate_hz > 0):
         raise RigError(f"sample_rate_hz must be a positive number, got {sample_rate_hz!r}")
+    if not (math.isfinite(duration_s) and duration_s >= MIN_DURATION_S):
+        raise RigError(f"duration_s must be at least {MIN_DURATION_S:g} s (the paper records 20 s), got {duration_s!r}")
     if configurations is None:
         if n_records < 1:
             raise RigError("n_records must be at least 1")
@@ -307,6 +312,24 @@ def _check_plan(configurations: Sequence[str] | None, n_records: int, duration_s
         return [parse_configuration(c) for c in configurations]
     except ValueError as exc:
         raise RigError(f"configurations: {exc}") from None
+
+
+def _suggest(result: IdentificationResult, subject: Subject, records: Sequence[Record], **design) -> dict:
+    why = "the last fit has no finite covariance (records too short?)"
+    if np.all(np.isfinite(result.covariance_log)):
+        try:
+            return suggest_next_configuration(result, subject, **design).to_dict()
+        except ProtocolError as exc:  # a band the short record cannot hold
+            why = f"no record could be designed for the comparison ({exc})"
+    # Nothing to plan from: take the Table 1 configuration recorded least so
+    # far (first in order), so a short run still visits every pose.
+    counts = {label: 0 for label in ("1", "2", "3", "4")}
+    for rec in records:
+        if rec.configuration.label in counts:
+            counts[rec.configuration.label] += 1
+    label = min(counts, key=lambda c: (counts[c], c))
+    return {"configuration": label, "predicted_worst_rel_std": None, "worst_parameter": None, "candidates": {},
+            "fallback": f"{why}: the configuration recorded least"}
 
 
 def run_identification(
@@ -376,6 +399,8 @@ def run_identification(
         design = design_excitation(
             estimate, subject, config, rel_std=rel_std, amplitude_m=amplitude_m, limit_m=limit_m,
             duration_s=duration_s, sample_rate_hz=sample_rate_hz, seed=seed + k,
+            # a record of T s holds nothing below 1/T Hz (its first frequency bin)
+            frequency_range_hz=(max(0.05, 1.0 / duration_s), 50.0),
         )
         designs.append(design.to_dict())
         report(RigProgress(k, total, config.label, "exciting", 0.0))
@@ -386,15 +411,20 @@ def run_identification(
         )
         records.append(record)
         report(RigProgress(k, total, config.label, "fitting", 0.0))
-        result = fit_pooled(
-            records, subject, initial=None if k == 1 else result.values_as_parameters(),
-            progress=lambda stage, fraction, k=k, label=config.label: report(RigProgress(k, total, label, "fitting", fraction)),
-        )
+        # Each fit starts where an upload's does (not at the last estimate: a
+        # short first record can leave that far off, and the pooled data decide).
+        try:
+            result = fit_pooled(
+                records, subject,
+                progress=lambda stage, fraction, k=k, label=config.label: report(RigProgress(k, total, label, "fitting", fraction)),
+            )
+        except (IdentificationError, np.linalg.LinAlgError) as exc:
+            raise RigError(f"record {k}, configuration {config.label}: the pooled fit failed ({exc})") from None
         # Suggested after every fit, the last one too: it is what to record next visit.
-        suggestion = suggest_next_configuration(result, subject, amplitude_m=amplitude_m, duration_s=duration_s,
-                                                sample_rate_hz=sample_rate_hz, seed=seed)
-        suggestions.append({"after_record": k, **suggestion.to_dict()})
-        next_label = suggestion.configuration.label
+        suggestion = _suggest(result, subject, records, amplitude_m=amplitude_m, duration_s=duration_s,
+                              sample_rate_hz=sample_rate_hz, seed=seed)
+        suggestions.append({"after_record": k, **suggestion})
+        next_label = suggestion["configuration"]
     last = suggestions[-1]["configuration"] if suggestions else None
     report(RigProgress(total, total, records[-1].configuration.label, "done", 1.0, suggestion=last))
     return RigRunResult(tuple(records), result, tuple(designs), tuple(suggestions), truth)

@@ -25,6 +25,7 @@ __all__ = [
     "subject_of",
     "parse_records",
     "fit_job",
+    "rig_job",
     "start",
     "finish",
     "history",
@@ -107,6 +108,41 @@ def fit_job(items: list[tuple[str, str]], subject: dict) -> dict:
     return {**pooled.to_dict(traces=True), "foot_model": {label: fit.to_dict() for label, fit in foot.items()}}
 
 
+def rig_job(plan: dict, subject: dict, progress=None) -> dict:
+    """A run on the simulated rig in a compute worker (:func:`backend.identification.rig.run_identification`).
+
+    ``plan`` holds ``configurations`` (a list, or ``None`` to follow the
+    suggestions), ``duration_s``, ``truth`` (the simulated patient's K, C, J;
+    ``None``: Table 3's nominal values) and ``seed``.  Each
+    :class:`~backend.identification.rig.RigProgress` is put, as a dictionary,
+    into ``progress`` (a queue proxy, see :mod:`backend.identification.jobs`).
+    Returns what :func:`fit_job` returns, plus ``rig`` (the protocol: designs,
+    suggestions, truth).
+
+    Raises
+    ------
+    IdentificationInputError
+        A bad plan, or an excitation aborted by the displacement guard (the
+        message says where and why); plain, so it survives the trip back from
+        the worker.
+    """
+    from backend.identification.pem import fit_foot_models_by_configuration
+    from backend.identification.rig import RigError, parameters_from_dict, run_identification
+    from hardware.plants.leg3dof import TABLE3_NOMINAL
+
+    try:
+        leg = subject_from_dict(subject)
+        truth = TABLE3_NOMINAL if plan.get("truth") is None else parameters_from_dict(plan["truth"])
+        report = None if progress is None else (lambda p: progress.put(p.to_dict()))
+        run = run_identification(truth, leg, configurations=plan.get("configurations"), duration_s=float(plan["duration_s"]),
+                                 seed=int(plan.get("seed", 0)), progress=report)
+    except (SubjectError, RigError) as exc:
+        raise IdentificationInputError(str(exc)) from None
+    foot = fit_foot_models_by_configuration(list(run.records))
+    return {**run.result.to_dict(traces=True), "foot_model": {label: fit.to_dict() for label, fit in foot.items()},
+            "rig": run.to_dict()}
+
+
 def start(db: Session, *, patient: Patient, user_id: int, source: str, configurations: list[str]) -> Identification:
     """Write the ``running`` row (committed by the caller with its audit entry)."""
     row = Identification(
@@ -117,11 +153,16 @@ def start(db: Session, *, patient: Patient, user_id: int, source: str, configura
     return row
 
 
-def finish(db: Session, *, identification_id: int, result: dict | None = None, error: str | None = None) -> None:
-    """Complete a row with its result or its error."""
+def finish(
+    db: Session, *, identification_id: int, result: dict | None = None, error: str | None = None,
+    configurations: list[str] | None = None,
+) -> None:
+    """Complete a row with its result or its error (and, for a rig run that chose them, its configurations)."""
     row = db.get(Identification, identification_id)
     if row is None:
         return
+    if configurations is not None:
+        row.configurations = list(configurations)
     row.finished_at = utcnow()
     row.status = "failed" if error else "done"
     row.error = error[:500] if error else None

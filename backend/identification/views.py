@@ -3,8 +3,13 @@
 ``POST /api/patients/{patient_id}/identifications``  records (CSV text per
 configuration) in; validated at once (422 naming the record and the row,
 nothing stored), then fitted in the compute pool: 202 with the ``running`` row.
+``POST /api/patients/{patient_id}/identifications/rig-run``  an identification
+run on the simulated rig (configuration by configuration, see
+:mod:`backend.identification.rig`) in the compute pool: 202 with the
+``running`` row (``source`` ``"rig"``); its progress is on the row while it runs.
 ``GET  /api/patients/{patient_id}/identifications``  the history (trend view).
-``GET  /api/identifications/{identification_id}``    one, with the fit's traces.
+``GET  /api/identifications/{identification_id}``    one, with the fit's traces
+(and ``progress`` while it runs: record k of n, stage, live samples).
 
 Therapists assigned to the patient (and admins) identify; whoever may see the
 patient may read. Every call is audited.
@@ -24,7 +29,17 @@ from sqlalchemy.orm import Session
 from backend.audit.service import record
 from backend.auth.dependencies import client_ip, get_db, require_role
 from backend.compute import ComputePool, ComputeUnavailable
+from backend.identification.jobs import progress_queue, registry_of, relay
 from backend.identification.models import Identification
+from backend.identification.records import RecordError, parse_configuration
+from backend.identification.rig import (
+    DEFAULT_FIRST_CONFIGURATION,
+    DEFAULT_RECORDS,
+    MIN_DURATION_S,
+    RigError,
+    parameters_from_dict,
+)
+from backend.identification.subject import SubjectError, subject_from_dict
 from backend.identification.service import (
     MAX_RECORDS,
     IdentificationInputError,
@@ -32,6 +47,7 @@ from backend.identification.service import (
     fit_job,
     history,
     parse_records,
+    rig_job,
     start,
     subject_of,
 )
@@ -40,7 +56,10 @@ from backend.patient.service import PatientNotFound, visible_patient
 from backend.timeutil import as_utc
 from backend.user.models import ROLES, User
 
-__all__ = ["router", "IdentificationCreate", "IdentificationRead"]
+__all__ = ["router", "IdentificationCreate", "RigRunCreate", "IdentificationRead"]
+
+#: Longest record of a simulated-rig run (the paper's 20 s, with room).
+MAX_RIG_DURATION_S = 60.0
 
 log = logging.getLogger(__name__)
 router = APIRouter(tags=["identification"])
@@ -62,6 +81,19 @@ class IdentificationCreate(BaseModel):
     subject: dict[str, float] | None = Field(default=None, description="overrides of the subject data from the profile")
 
 
+class RigRunCreate(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    configurations: list[str] | None = Field(
+        default=None, min_length=1, max_length=MAX_RECORDS,
+        description="in order (1-4 of Table 1, or custom:th1,th2,th3); none: start with 2 and follow the suggestions for 4 records",
+    )
+    duration_s: float = Field(ge=MIN_DURATION_S, le=MAX_RIG_DURATION_S, description="length of each record (the paper: 20 s) at 1 kHz")
+    truth: dict[str, float] | None = Field(default=None, description="the simulated patient's K1..K3, C1..C3, J1..J3; none: Table 3 nominal")
+    subject: dict[str, float] | None = Field(default=None, description="overrides of the subject data from the profile")
+    seed: int = Field(default=0, ge=0, le=2**31 - 1)
+
+
 class IdentificationRead(BaseModel):
     id: int
     patient_id: int
@@ -73,9 +105,10 @@ class IdentificationRead(BaseModel):
     error: str | None
     configurations: list[str]
     result: dict[str, Any] | None
+    progress: dict[str, Any] | None = Field(default=None, description="while running: record, records, configuration, stage, fraction, overall, live")
 
 
-def _read(row: Identification, *, traces: bool) -> IdentificationRead:
+def _read(row: Identification, *, traces: bool, progress: dict | None = None) -> IdentificationRead:
     result = row.result
     if result is not None and not traces:
         result = {k: v for k, v in result.items() if k != "fit"} | {
@@ -92,6 +125,7 @@ def _read(row: Identification, *, traces: bool) -> IdentificationRead:
         error=row.error,
         configurations=list(row.configurations),
         result=result,
+        progress=progress if row.status == "running" else None,
     )
 
 
@@ -146,10 +180,78 @@ async def create_route(
     return _read(row, traces=False)
 
 
+async def _rig_and_store(request: Request, identification_id: int, plan: dict, subject: dict) -> None:
+    pool: ComputePool = request.app.state.compute
+    db_factory = request.app.state.db
+    registry = registry_of(request.app)
+    configurations = None
+    try:
+        channel = await asyncio.to_thread(progress_queue)
+        job = asyncio.ensure_future(pool.run(rig_job, plan, subject, channel))
+        relaying = asyncio.create_task(relay(channel, registry, identification_id, job))
+        try:
+            result = await job
+        finally:
+            await relaying
+        error = None
+        configurations = result.get("rig", {}).get("configurations")
+    except (IdentificationInputError, ComputeUnavailable) as exc:
+        result, error = None, str(exc)
+    except Exception as exc:  # a run that blew up must still end its row, and say so
+        log.exception("identification rig run %s failed", identification_id)
+        result, error = None, f"the rig run failed ({type(exc).__name__})"
+
+    def store() -> None:
+        with db_factory.session() as db:
+            finish(db, identification_id=identification_id, result=result, error=error, configurations=configurations)
+
+    try:
+        await asyncio.to_thread(store)
+    finally:
+        registry.finish(identification_id)
+
+
+@router.post("/api/patients/{patient_id}/identifications/rig-run", status_code=202, response_model=IdentificationRead,
+             responses={404: {}})
+async def rig_run_route(
+    patient_id: PathId, spec: RigRunCreate, request: Request, db: Session = Depends(get_db), user: User = Depends(carers)
+):
+    """Identify on the simulated rig: per configuration, a designed random force, guarded, recorded, fitted (pooled)."""
+    try:
+        configurations = None if spec.configurations is None else [parse_configuration(c).label for c in spec.configurations]
+        if spec.truth is not None:
+            parameters_from_dict(spec.truth)
+    except (RecordError, RigError) as exc:
+        raise HTTPException(422, str(exc)) from None
+    plan = {"configurations": configurations, "duration_s": spec.duration_s, "truth": spec.truth, "seed": spec.seed}
+    planned = configurations or [DEFAULT_FIRST_CONFIGURATION]
+
+    def begin() -> tuple[Identification, dict]:
+        patient = _patient(db, user, patient_id, treat=True)
+        try:
+            subject = subject_of(patient, spec.subject)
+            subject_from_dict(subject)
+        except (IdentificationInputError, SubjectError) as exc:
+            raise HTTPException(422, str(exc)) from None
+        row = start(db, patient=patient, user_id=user.id, source="rig", configurations=planned)
+        record(db, action="patient.identification.create", actor=user, target_type="identification", target_id=row.id,
+               patient_id=patient.id, ip=client_ip(request))
+        return row, subject
+
+    row, subject = await asyncio.to_thread(begin)
+    registry = registry_of(request.app)
+    registry.start(row.id, records=len(configurations) if configurations else DEFAULT_RECORDS, configuration=planned[0])
+    task = asyncio.create_task(_rig_and_store(request, row.id, plan, subject))
+    request.app.state.background_tasks.add(task)
+    task.add_done_callback(request.app.state.background_tasks.discard)
+    return _read(row, traces=False, progress=registry.get(row.id))
+
+
 @router.get("/api/patients/{patient_id}/identifications", response_model=list[IdentificationRead], responses={404: {}})
 def list_route(patient_id: PathId, request: Request, db: Session = Depends(get_db), user: User = Depends(anyone)):
     patient = _patient(db, user, patient_id)
-    rows = [_read(row, traces=False) for row in history(db, patient_id=patient.id)]
+    registry = registry_of(request.app)
+    rows = [_read(row, traces=False, progress=registry.get(row.id)) for row in history(db, patient_id=patient.id)]
     record(db, action="patient.identification.read", actor=user, target_type="patient", target_id=patient.id,
            patient_id=patient.id, ip=client_ip(request))
     return rows
@@ -161,7 +263,7 @@ def read_route(identification_id: PathId, request: Request, db: Session = Depend
     if row is None:
         raise HTTPException(404, "unknown identification")
     _patient(db, user, row.patient_id)  # 404 too when the patient is not the user's to see
-    found = _read(row, traces=True)
+    found = _read(row, traces=True, progress=registry_of(request.app).get(row.id))
     record(db, action="patient.identification.read", actor=user, target_type="identification", target_id=row.id,
            patient_id=row.patient_id, ip=client_ip(request))
     return found

@@ -55,7 +55,7 @@ def test_progress_goes_record_by_record_through_exciting_and_fitting_with_live_s
 
 
 def test_without_a_list_the_run_starts_in_configuration_2_and_follows_the_suggestions():
-    run = run_identification(TABLE3_NOMINAL, TABLE2_SUBJECT, n_records=2, duration_s=1.5)
+    run = run_identification(TABLE3_NOMINAL, TABLE2_SUBJECT, n_records=2, duration_s=2.0)
     assert run.configurations[0] == "2"
     assert run.configurations[1] == run.suggestions[0]["configuration"]
 
@@ -82,10 +82,10 @@ def test_run_configuration_stops_at_the_first_unsafe_sample_and_records_the_meas
 
 
 def test_bad_plans_and_truths_are_refused_by_name():
-    with pytest.raises(RigError, match="duration_s"):
-        run_identification(TABLE3_NOMINAL, TABLE2_SUBJECT, duration_s=0.0)
+    with pytest.raises(RigError, match="duration_s must be at least 2 s"):
+        run_identification(TABLE3_NOMINAL, TABLE2_SUBJECT, duration_s=1.0)
     with pytest.raises(RigError, match="configurations"):
-        run_identification(TABLE3_NOMINAL, TABLE2_SUBJECT, configurations=["7"], duration_s=1.0)
+        run_identification(TABLE3_NOMINAL, TABLE2_SUBJECT, configurations=["7"], duration_s=2.0)
     with pytest.raises(RigError, match="K1 must be a positive number"):
         parameters_from_dict({**TABLE3_NOMINAL.as_dict(), "K1": -1.0})
     with pytest.raises(RigError, match="unknown parameter"):
