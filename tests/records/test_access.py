@@ -37,6 +37,7 @@ POLICY: dict[tuple[str, str], set[str] | None] = {
     ("PUT", "/api/patients/{patient_id}/assignments"): ADMIN,
     ("GET", "/api/patients/{patient_id}/timeline"): ALL,
     ("POST", "/api/patients/{patient_id}/identifications"): CARERS,
+    ("POST", "/api/patients/{patient_id}/identifications/rig-run"): CARERS,
     ("GET", "/api/patients/{patient_id}/identifications"): ALL,
     ("GET", "/api/identifications/{identification_id}"): ALL,
     ("GET", "/api/audit"): ADMIN,
