@@ -21,6 +21,7 @@ from fastapi.responses import FileResponse, JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from backend.assist.views import router as assist_router
+from backend.assist.views import session_router as assist_session_router
 from backend.audit.views import router as audit_router
 from backend.auth.service import AuthPolicy
 from backend.auth.views import router as auth_router
@@ -109,7 +110,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     for router in (auth_router, user_router, patient_router, audit_router, device_router, session_router, recording_router):
         app.include_router(router)
     app.include_router(stability_router)
-    for router in (assist_router, emg_router, emg_compare_router):
+    for router in (assist_router, assist_session_router, emg_router, emg_compare_router):
         app.include_router(router)
     app.include_router(identification_router)
 

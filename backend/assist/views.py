@@ -5,6 +5,11 @@ Include it in the app with::
     from backend.assist.views import router as assist_router
     app.include_router(assist_router)
 
+``GET /api/sessions/{id}/assist`` returns what a knee session was started
+with: its settings and the design checked at start (bands with their gains,
+single-band OFAC, assistance ratios), so the live page can show the band the
+estimated frequency is in.
+
 ``POST /api/assist/design`` runs :func:`backend.assist.design.design` for one
 patient (the 1-DOF model of eq. 33-35 in the knee's own coordinates) in the
 compute pool, and adds what the design page draws: the integral admittance
@@ -24,15 +29,21 @@ import numpy as np
 from fastapi import APIRouter, Depends, HTTPException, Request
 from fastapi.responses import Response
 from pydantic import BaseModel, ConfigDict, Field
+from sqlalchemy.orm import Session as DbSession
 
-from backend.auth.dependencies import require_role
+from backend.auth.dependencies import get_db, require_role
 from backend.compute import ComputePool, ComputeUnavailable
-from backend.user.models import ROLES
+from backend.patient.service import PatientNotFound
+from backend.session.service import visible_session_record
+from backend.user.models import ROLES, User
 
-__all__ = ["router", "DesignRequest", "design_job", "bode_curves"]
+__all__ = ["router", "session_router", "DesignRequest", "design_job", "bode_curves"]
 
 # For anyone logged in: the design shows no patient data.
 router = APIRouter(prefix="/api/assist", tags=["assist"], dependencies=[Depends(require_role(*ROLES))])
+# A session's design is the patient's: the session's access rules.
+session_router = APIRouter(prefix="/api/sessions", tags=["assist"])
+anyone = require_role(*ROLES)
 
 #: Most grid frequencies a request may ask for.
 MAX_GRID_POINTS = 5000
@@ -151,3 +162,16 @@ async def design_route(req: DesignRequest, request: Request) -> Response:
     each frequency.
     """
     return Response(await _run(request, design_job, req), media_type="application/json")
+
+
+@session_router.get("/{session_id}/assist", responses={404: {}})
+def session_assist(session_id: str, db: DbSession = Depends(get_db), user: User = Depends(anyone)) -> dict:
+    """A knee session's settings and the design checked at its start (``design`` is null for passive mode)."""
+    try:
+        row = visible_session_record(db, user=user, session_id=session_id)
+    except PatientNotFound as exc:
+        raise HTTPException(404, f"unknown session {session_id!r}") from exc
+    stored = row.gains or {}
+    if row.device_kind != "knee_exo" or "assist" not in stored:
+        raise HTTPException(404, f"session {session_id} is not a knee-exoskeleton session")
+    return {"mode": row.mode, "assist": stored["assist"], "design": stored.get("design")}

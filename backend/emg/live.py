@@ -10,7 +10,8 @@ keeps the last ``window_s`` of
   magnitude in each bucket of ``raw_decimation`` (so peaks and the visible
   amplitude survive, unlike plain down-sampling), and
 * the envelope, down-sampled by ``envelope_decimation`` (it holds nothing
-  above 6 Hz).
+  above 6 Hz; by default at the raw signal's display rate, so both share
+  one time axis and a chart draws them together).
 
 Viewers read both rings with cursors (:meth:`EmgRelay.message_since`), as
 they read the session's telemetry. Time ``t_s`` is the sample index over the
@@ -93,7 +94,7 @@ class EmgRelay:
         fs_hz: float = 1000.0,
         window_s: float = 10.0,
         raw_decimation: int = 4,
-        envelope_decimation: int = 10,
+        envelope_decimation: int = 4,
         config: EmgPipelineConfig | None = None,
     ):
         if raw_decimation < 1 or envelope_decimation < 1:

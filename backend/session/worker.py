@@ -182,8 +182,7 @@ class SessionProcess:
         if spec.device_info.get("kind") == "knee_exo":
             from backend.emg.live import EmgRelay  # scipy: the web process needs it, the loop's process not
 
-            self.emg = EmgRelay.for_device(spec.device_info)
-            self.emg.start(self.zenoh, keys.device_key(spec.site, spec.device_id, "emg"))
+            self.emg = EmgRelay.for_device(spec.device_info)  # listens once the loop runs (see _read_status)
         self._process = ctx.Process(
             target=_worker_main, args=(self.spec, child), name=f"session-{self.spec.device_id}", daemon=True
         )
@@ -213,6 +212,10 @@ class SessionProcess:
             self.state = SessionState(status["state"])
             self.stop_reason = status["stop_reason"]
             if self.state == SessionState.RUNNING:
+                if self.emg is not None and not self._running.is_set():
+                    # From the loop's start on, so the EMG's time axis starts with the
+                    # telemetry's (within one status interval).
+                    self.emg.start(self.zenoh, keys.device_key(self.spec.site, self.spec.device_id, "emg"))
                 self._running.set()
             if self.state.finished:
                 break

@@ -7,6 +7,7 @@ import { Button } from './components/Button';
 import { SafetyBar } from './components/SafetyBar';
 import { StatusBadge } from './components/StatusBadge';
 import { AdminLayout } from './pages/admin/AdminLayout';
+import { AssistDesignPage } from './pages/AssistDesignPage';
 import { AssignmentsAdminPage } from './pages/admin/AssignmentsAdminPage';
 import { AuditPage } from './pages/admin/AuditPage';
 import { UsersPage } from './pages/admin/UsersPage';
@@ -58,6 +59,9 @@ function TopBar() {
         </NavLink>
         <NavLink to="/session/new" className={() => (inSession ? 'active' : '')} data-testid="nav-session">
           Session
+        </NavLink>
+        <NavLink to="/assist/design" data-testid="nav-design">
+          Design
         </NavLink>
         {isAdmin(user) && (
           <NavLink to="/admin" data-testid="nav-admin">
@@ -134,6 +138,7 @@ export function App() {
           <Route path="/session/new" element={<NewSessionRoute />} />
           <Route path="/session/:id" element={<LiveSessionPage />} />
           <Route path="/sessions/:id/review" element={<SessionReviewPage />} />
+          <Route path="/assist/design" element={<AssistDesignPage />} />
           <Route
             path="/admin"
             element={

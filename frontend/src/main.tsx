@@ -7,6 +7,7 @@ import './styles/base.css';
 import './styles/layout.css';
 import './styles/components.css';
 import './styles/records.css';
+import './styles/knee.css';
 
 const root = document.getElementById('root');
 if (!root) throw new Error('#root missing from index.html');

@@ -78,3 +78,23 @@ def test_infeasible_and_invalid_input_is_422_with_the_message(client):
 def test_needs_a_login(client):
     anonymous = TestClient(client.app)
     assert anonymous.post("/api/assist/design", json={}).status_code == 401
+
+
+def test_a_knee_sessions_stored_design_follows_the_patients_access(client):
+    from backend.session.models import SessionRecord
+
+    app = client.app
+    therapist = TestClient(app, client=("10.0.2.10", 50000))
+    assert therapist.post("/api/auth/login", json={"username": "therapist", "password": PASSWORD}).status_code == 200
+    body = {"name": "Ada", "birth_date": "1960-02-03", "sex": "female", "height_m": 1.6, "mass_kg": 60}
+    patient = therapist.post("/api/patients", json=body).json()["id"]
+    stored = {"assist": {"w_f_rad_s": 10.0, "delta": 0.3}, "design": {"bands": [{"name": "slow", "w_lo_rad_s": 0.0}]}}
+    with app.state.db.session() as db:
+        for sid, kind, gains in (("k1", "knee_exo", stored), ("p1", "pneumatic", {"K_ad_N_per_m": 1.0})):
+            db.add(SessionRecord(id=sid, patient_id=patient, therapist_id=1, device_id="d", device_kind=kind,
+                                 mode="active-assisted", gains=gains, trajectory={}, state="stopped"))
+        db.commit()
+    r = therapist.get("/api/sessions/k1/assist")
+    assert r.status_code == 200 and r.json() == {"mode": "active-assisted", **stored}
+    assert therapist.get("/api/sessions/p1/assist").status_code == 404
+    assert client.get("/api/sessions/k1/assist").status_code == 404  # the viewer is not on the care team

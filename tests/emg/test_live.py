@@ -39,7 +39,7 @@ def test_envelope_and_raw_follow_the_pipeline():
 
 def test_gaps_restart_the_filters_and_are_counted():
     blocks = _blocks(60)
-    relay = EmgRelay()
+    relay = EmgRelay(envelope_decimation=10)
     for seq, b in enumerate(blocks, start=1):
         if seq not in (20, 21, 22):
             relay.ingest(encode(EmgFrame(seq, 0, 1000.0, b)))

@@ -60,6 +60,7 @@ POLICY: dict[tuple[str, str], set[str] | None] = {
     ("POST", "/api/stability/check"): ALL,
     ("POST", "/api/stability/root-locus"): ALL,
     ("POST", "/api/assist/design"): ALL,
+    ("GET", "/api/sessions/{session_id}/assist"): ALL,
     ("GET", "/api/sessions/{session_id}/emg/summary"): ALL,
     ("GET", "/api/sessions/{session_id}/emg/series"): ALL,
     ("GET", "/api/emg/compare"): ALL,

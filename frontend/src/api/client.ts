@@ -1,4 +1,4 @@
-import type { Device, SessionCreate, SessionRead } from './types';
+import type { Device, Gains, SessionCreate, SessionRead } from './types';
 
 /** Error from the API, carrying the HTTP status (0 = no response) and a readable message. */
 export class ApiError extends Error {
@@ -172,6 +172,9 @@ export const api = {
     request<SessionRead>(`/api/sessions/${encodeURIComponent(id)}/stop`, { method: 'POST' }),
   estopSession: (id: string) =>
     request<SessionRead>(`/api/sessions/${encodeURIComponent(id)}/estop`, { method: 'POST' }),
+  /** Change a running session's gains: 422 outside the robust region (message names the nearest stable gains), 409 when not running. */
+  changeGains: (id: string, gains: Gains) =>
+    request<SessionRead>(`/api/sessions/${encodeURIComponent(id)}/gains`, { method: 'PATCH', body: gains }),
 };
 
 /**

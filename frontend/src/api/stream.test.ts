@@ -30,7 +30,42 @@ describe('parseStreamMessage', () => {
     const msg = parseStreamMessage(
       JSON.stringify({ type: 'telemetry', samples: { t_s: [1], x_d_m: [null], x_c_m: ['x'], x_m: [0], force_N: [2] } }),
     );
-    expect(msg?.type === 'telemetry' && msg.samples.x_d_m[0]).toBeNaN();
+    expect(msg?.type === 'telemetry' && msg.samples.x_d_m?.[0]).toBeNaN();
+  });
+
+  it('keeps any channel of any device kind', () => {
+    const msg = parseStreamMessage(
+      JSON.stringify({ type: 'telemetry', samples: { t_s: [0, 0.01], knee_angle_rad: [0.1, 0.2], alpha: [1, 1] } }),
+    );
+    expect(msg).toEqual({ type: 'telemetry', samples: { t_s: [0, 0.01], knee_angle_rad: [0.1, 0.2], alpha: [1, 1] } });
+  });
+
+  it('parses EMG messages with their counters', () => {
+    const msg = parseStreamMessage(
+      JSON.stringify({
+        type: 'emg',
+        channels: ['rectus_femoris'],
+        unit: 'V',
+        raw: { t_s: [0, 0.004], rectus_femoris: [1e-4, -2e-4] },
+        envelope: { t_s: [0], rectus_femoris: [5e-5] },
+        frames: 3,
+        gaps: 1,
+        missing_samples: 20,
+        rejected: 'x',
+      }),
+    );
+    expect(msg).toEqual({
+      type: 'emg',
+      channels: ['rectus_femoris'],
+      unit: 'V',
+      raw: { t_s: [0, 0.004], rectus_femoris: [1e-4, -2e-4] },
+      envelope: { t_s: [0], rectus_femoris: [5e-5] },
+      frames: 3,
+      gaps: 1,
+      missing_samples: 20,
+      rejected: 0,
+    });
+    expect(parseStreamMessage('{"type":"emg","channels":["a"],"raw":{"t_s":[1]}}')).toBeNull();
   });
 
   it('parses session messages', () => {

@@ -1,4 +1,4 @@
-import type { SessionRead, StreamMessage, TelemetrySamples } from './types';
+import type { EmgMessage, SessionRead, StreamMessage, TelemetrySamples } from './types';
 
 /** ws:// or wss:// URL of a session's telemetry stream, on the page's own origin. */
 export function streamUrl(sessionId: string, loc: Pick<Location, 'protocol' | 'host'> = window.location): string {
@@ -6,7 +6,24 @@ export function streamUrl(sessionId: string, loc: Pick<Location, 'protocol' | 'h
   return `${scheme}//${loc.host}/api/sessions/${encodeURIComponent(sessionId)}/stream`;
 }
 
-const SAMPLE_KEYS = ['t_s', 'x_d_m', 'x_c_m', 'x_m', 'force_N'] as const;
+/**
+ * Parallel numeric columns with `t_s`, trimmed to the shortest; non-numbers become NaN.
+ * Null when `t_s` or every other column is missing (nothing to draw).
+ */
+export function parseColumns(src: unknown): TelemetrySamples | null {
+  if (!src || typeof src !== 'object') return null;
+  const cols = src as Record<string, unknown>;
+  if (!Array.isArray(cols.t_s)) return null;
+  const keys = Object.keys(cols).filter((k) => Array.isArray(cols[k]));
+  if (keys.length < 2) return null;
+  // Arrays should be equal length; if not, keep only the part all series cover.
+  const n = Math.min(...keys.map((k) => (cols[k] as unknown[]).length));
+  const out: Record<string, number[]> = {};
+  for (const k of keys) out[k] = (cols[k] as unknown[]).slice(0, n).map((v) => (typeof v === 'number' ? v : Number.NaN));
+  return out as TelemetrySamples;
+}
+
+const count = (v: unknown) => (typeof v === 'number' && Number.isFinite(v) ? v : 0);
 
 /** Parse one stream message; returns null for anything malformed so a bad frame can't crash the page. */
 export function parseStreamMessage(raw: string): StreamMessage | null {
@@ -24,21 +41,25 @@ export function parseStreamMessage(raw: string): StreamMessage | null {
     return { type: 'session', session: s as SessionRead };
   }
   if (m.type === 'telemetry') {
-    const src = m.samples as Record<string, unknown> | undefined;
-    if (!src || typeof src !== 'object') return null;
-    if (!SAMPLE_KEYS.every((k) => Array.isArray(src[k]))) return null;
-    // Arrays should be equal length; if not, keep only the part all series cover.
-    const n = Math.min(...SAMPLE_KEYS.map((k) => (src[k] as unknown[]).length));
-    const pick = (k: (typeof SAMPLE_KEYS)[number]) =>
-      (src[k] as unknown[]).slice(0, n).map((v) => (typeof v === 'number' ? v : Number.NaN));
-    const samples: TelemetrySamples = {
-      t_s: pick('t_s'),
-      x_d_m: pick('x_d_m'),
-      x_c_m: pick('x_c_m'),
-      x_m: pick('x_m'),
-      force_N: pick('force_N'),
+    const samples = parseColumns(m.samples);
+    return samples ? { type: 'telemetry', samples } : null;
+  }
+  if (m.type === 'emg') {
+    const rawCols = parseColumns(m.raw);
+    const envelope = parseColumns(m.envelope) ?? ({ t_s: [] } as TelemetrySamples);
+    if (!rawCols || !Array.isArray(m.channels)) return null;
+    const channels = m.channels.filter((c): c is string => typeof c === 'string');
+    return {
+      type: 'emg',
+      channels,
+      unit: typeof m.unit === 'string' ? m.unit : 'V',
+      raw: rawCols,
+      envelope,
+      frames: count(m.frames),
+      gaps: count(m.gaps),
+      missing_samples: count(m.missing_samples),
+      rejected: count(m.rejected),
     };
-    return { type: 'telemetry', samples };
   }
   return null;
 }
@@ -47,6 +68,8 @@ export type StreamStatus = 'connecting' | 'open' | 'closed';
 
 export interface StreamHandlers {
   onTelemetry: (samples: TelemetrySamples) => void;
+  /** Live EMG (knee exoskeleton sessions). */
+  onEmg?: (msg: EmgMessage) => void;
   onSession: (session: SessionRead) => void;
   onStatus: (status: StreamStatus, detail?: string) => void;
 }
@@ -65,6 +88,7 @@ export function openSessionStream(sessionId: string, handlers: StreamHandlers): 
     const msg = parseStreamMessage(ev.data);
     if (!msg) return;
     if (msg.type === 'telemetry') handlers.onTelemetry(msg.samples);
+    else if (msg.type === 'emg') handlers.onEmg?.(msg);
     else handlers.onSession(msg.session);
   };
   ws.onclose = (ev: CloseEvent) => {

@@ -34,13 +34,30 @@ export interface Trajectory {
   frequency_hz?: number | null;
 }
 
+/** Settings of a knee-exoskeleton session (seed 000); SI units, angles in rad. */
+export interface KneeAssistSettings {
+  /** Active-assisted: design range [0, w_f] and comfort bound. */
+  w_f_rad_s: number;
+  delta: number;
+  /** Active-resistive: fixed gains of x_md = alpha x_h + beta x_h_dot. */
+  alpha: number;
+  beta_s: number;
+  /** Passive: knee = mean + amplitude sin(frequency t). */
+  frequency_rad_s: number;
+  amplitude_rad: number;
+  mean_rad: number;
+}
+
 export interface SessionCreate {
   /** Required by the server; filled from `?patient=` by the client when absent. */
   patient_id?: number;
   device_id: string;
   mode: SessionMode;
-  gains: Gains;
-  trajectory: Trajectory;
+  /** Pneumatic rig. */
+  gains?: Gains;
+  trajectory?: Trajectory;
+  /** Knee exoskeleton. */
+  assist?: Partial<KneeAssistSettings>;
 }
 
 export const REJECT_REASONS = ['nan', 'range', 'stale', 'gap', 'decode'] as const;
@@ -64,8 +81,13 @@ export interface SessionRead {
   device_id: string;
   mode: SessionMode;
   state: SessionState;
-  gains: Gains;
+  /** Added with the knee exoskeleton; absent in older payloads (pneumatic). */
+  device_kind?: DeviceKind;
+  /** Null for devices other than the pneumatic rig. */
+  gains: Gains | null;
   trajectory: Trajectory;
+  assist?: KneeAssistSettings | null;
+  period_s?: number;
   started_at: string;
   stopped_at: string | null;
   stop_reason: string | null;
@@ -77,15 +99,50 @@ export interface SessionRead {
   recording?: { available: boolean; duration_s: number | null };
 }
 
-/** One telemetry batch: parallel arrays, metres / newtons / seconds. */
-export interface TelemetrySamples {
-  t_s: number[];
-  x_d_m: number[];
-  x_c_m: number[];
-  x_m: number[];
-  force_N: number[];
+/**
+ * One telemetry batch: parallel arrays keyed by channel name (the session law's
+ * viewer channels; SI units named by suffix), always with `t_s`. The pneumatic
+ * rig's are x_d_m, x_c_m, x_m, force_N.
+ */
+export type TelemetrySamples = { t_s: number[] } & Record<string, number[]>;
+
+/** Live EMG from the server's relay (volts): raw (peak-picked for display) and envelope. */
+export interface EmgMessage {
+  type: 'emg';
+  channels: string[];
+  unit: string;
+  raw: TelemetrySamples;
+  envelope: TelemetrySamples;
+  frames: number;
+  gaps: number;
+  missing_samples: number;
+  rejected: number;
 }
 
 export type StreamMessage =
   | { type: 'telemetry'; samples: TelemetrySamples }
-  | { type: 'session'; session: SessionRead };
+  | { type: 'session'; session: SessionRead }
+  | EmgMessage;
+
+/** A band of the fuzzy OFAC schedule with its rule's gains. */
+export interface DesignBand {
+  name: string;
+  w_lo_rad_s: number;
+  w_hi_rad_s: number;
+  alpha: number;
+  beta: number;
+  assistance_ratio: number;
+}
+
+/** `GET /api/sessions/{id}/assist`: what a knee session started with. */
+export interface SessionAssist {
+  mode: SessionMode;
+  assist: KneeAssistSettings;
+  design: {
+    bands?: DesignBand[];
+    ofac?: { alpha: number; beta: number };
+    assistance_ratio?: Record<string, number>;
+    resistive?: { alpha: number; beta: number };
+    passive?: { frequency_rad_s: number; amplitude_rad: number; mean_rad: number };
+  } | null;
+}

@@ -56,10 +56,10 @@ export class RollingSampleBuffer {
         else continue;
       }
       this.t.push(t);
-      this.xd.push(finiteOrNull(batch.x_d_m[i], M_TO_MM));
-      this.xc.push(finiteOrNull(batch.x_c_m[i], M_TO_MM));
-      this.x.push(finiteOrNull(batch.x_m[i], M_TO_MM));
-      this.f.push(finiteOrNull(batch.force_N[i]));
+      this.xd.push(finiteOrNull(batch.x_d_m?.[i], M_TO_MM));
+      this.xc.push(finiteOrNull(batch.x_c_m?.[i], M_TO_MM));
+      this.x.push(finiteOrNull(batch.x_m?.[i], M_TO_MM));
+      this.f.push(finiteOrNull(batch.force_N?.[i]));
     }
     this.trim();
     this.version++;

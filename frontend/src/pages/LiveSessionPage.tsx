@@ -2,13 +2,21 @@ import { useCallback, useEffect, useMemo, useRef, useState } from 'react';
 import { Link, useParams } from 'react-router-dom';
 import { api, errorMessage } from '../api/client';
 import { openSessionStream, type StreamStatus } from '../api/stream';
-import { REJECT_REASONS, type SessionRead } from '../api/types';
+import { REJECT_REASONS, type Gains, type SessionRead } from '../api/types';
 import { Button } from '../components/Button';
 import { Alert, Card } from '../components/Card';
+import { GroupChart } from '../components/GroupChart';
+import { AssistCard } from '../components/knee/AssistCard';
+import { EmgLiveCharts } from '../components/knee/EmgLiveCharts';
 import { LiveChart } from '../components/LiveChart';
 import { PatientLink } from '../components/records/PatientLink';
+import { LiveGainsCard } from '../components/stability/LiveGainsCard';
 import { SessionStateBadge, StatusBadge, type Tone } from '../components/StatusBadge';
+import { RollingChannelBuffer } from '../lib/channelBuffer';
+import { chartsFor } from '../lib/channels';
+import { LiveEmg } from '../lib/emgLive';
 import { parseInstant } from '../lib/format';
+import { settingsSummary } from '../lib/kneeFormat';
 import { RollingSampleBuffer } from '../lib/sampleBuffer';
 import { useUser } from '../auth/AuthContext';
 import { canStopSessions } from '../auth/roles';
@@ -34,8 +42,8 @@ function Flag({ on, badTone, testId }: { on: boolean | undefined; badTone: Tone;
 }
 
 function SessionHeader({ session }: { session: SessionRead }) {
-  const g = session.gains;
   const t = session.trajectory;
+  const pneumatic = (session.device_kind ?? 'pneumatic') === 'pneumatic';
   return (
     <dl className="kv-inline" data-testid="session-info">
       {session.patient_id !== undefined && (
@@ -57,17 +65,19 @@ function SessionHeader({ session }: { session: SessionRead }) {
         <dd data-testid="session-mode">{session.mode}</dd>
       </div>
       <div>
-        <dt>Gains</dt>
+        <dt>{pneumatic ? 'Gains' : 'Settings'}</dt>
         <dd className="num" data-testid="session-gains">
-          K {g.K_ad_N_per_m} N/m · C {g.C_ad_N_s_per_m} N·s/m · M {g.M_ad_kg} kg
+          {settingsSummary(session)}
         </dd>
       </div>
-      <div>
-        <dt>Trajectory</dt>
-        <dd className="num">
-          {t.kind} · {t.amplitude_m} m{t.kind === 'sine' && t.frequency_hz != null ? ` · ${t.frequency_hz} Hz` : ''}
-        </dd>
-      </div>
+      {pneumatic && (
+        <div>
+          <dt>Trajectory</dt>
+          <dd className="num">
+            {t.kind} · {t.amplitude_m} m{t.kind === 'sine' && t.frequency_hz != null ? ` · ${t.frequency_hz} Hz` : ''}
+          </dd>
+        </div>
+      )}
       <div>
         <dt>Started</dt>
         <dd>{formatTime(session.started_at)}</dd>
@@ -152,6 +162,11 @@ export function LiveSessionPage() {
   const [connectNonce, setConnectNonce] = useState(0);
   // A fresh buffer per session; samples go straight in without re-rendering the page.
   const buffer = useMemo(() => new RollingSampleBuffer(WINDOW_S), [id]);
+  // Every other device kind: channels by name, charts from the device kind and what the stream sends.
+  const channelBuffer = useMemo(() => new RollingChannelBuffer(WINDOW_S), [id]);
+  const [channels, setChannels] = useState<string[]>([]);
+  const emg = useMemo(() => new LiveEmg(WINDOW_S), [id]);
+  const [emgChannels, setEmgChannels] = useState<string[]>([]);
   // Set once the session is known to have ended: later telemetry is ignored, freezing the chart.
   const endedRef = useRef(false);
 
@@ -183,7 +198,17 @@ export function LiveSessionPage() {
     void fetchSession();
     const conn = openSessionStream(id, {
       onTelemetry: (samples) => {
-        if (!endedRef.current) buffer.push(samples);
+        if (endedRef.current) return;
+        buffer.push(samples);
+        const known = channelBuffer.channels.length;
+        channelBuffer.push(samples);
+        if (channelBuffer.channels.length !== known) setChannels(channelBuffer.channels);
+      },
+      onEmg: (msg) => {
+        if (endedRef.current) return;
+        const known = emg.channels.join(',');
+        emg.push(msg);
+        if (emg.channels.join(',') !== known) setEmgChannels(emg.channels);
       },
       onSession: acceptSession,
       onStatus: (status, detail) => {
@@ -196,7 +221,12 @@ export function LiveSessionPage() {
       ctrl.abort();
       conn.close();
     };
-  }, [id, buffer, acceptSession, connectNonce]);
+  }, [id, buffer, channelBuffer, emg, acceptSession, connectNonce]);
+
+  // Until the session is loaded its kind is unknown: the pneumatic chart, as before kinds existed.
+  const kind = session ? (session.device_kind ?? 'pneumatic') : null;
+  const generic = kind !== null && kind !== 'pneumatic';
+  const charts = useMemo(() => (generic && kind ? chartsFor(kind, channels) : []), [generic, kind, channels]);
 
   const running = session?.state === 'running';
   const frozen = (session !== null && !running) || stream.status === 'closed';
@@ -277,7 +307,16 @@ export function LiveSessionPage() {
               </>
             }
           >
-            <LiveChart buffer={buffer} frozen={frozen} />
+            {generic ? (
+              <div className="group-charts" data-testid="live-charts" data-kind={kind}>
+                {charts.length === 0 && <p className="muted">Waiting for telemetry…</p>}
+                {charts.map((spec) => (
+                  <GroupChart key={spec.id} spec={spec} source={channelBuffer} frozen={frozen} />
+                ))}
+              </div>
+            ) : (
+              <LiveChart buffer={buffer} frozen={frozen} />
+            )}
             {stream.status === 'closed' && running && (
               <Alert tone="warning" title="Live stream closed while the session is running">
                 {stream.detail ? `${stream.detail}. ` : ''}
@@ -289,6 +328,15 @@ export function LiveSessionPage() {
           </Card>
           <Counters session={session} />
         </div>
+      )}
+      {kind === 'knee_exo' && session && <AssistCard session={session} buffer={channelBuffer} />}
+      {kind === 'knee_exo' && (
+        <Card title={<>EMG <span className="muted">(last {WINDOW_S} s)</span></>}>
+          <EmgLiveCharts emg={emg} channels={emgChannels} frozen={frozen} />
+        </Card>
+      )}
+      {session && running && mayStop && kind === 'pneumatic' && session.gains && (
+        <LiveGainsCard key={session.id} session={session as SessionRead & { gains: Gains }} onApplied={acceptSession} />
       )}
     </>
   );

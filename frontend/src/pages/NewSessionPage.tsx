@@ -5,6 +5,7 @@ import { SESSION_MODES, TRAJECTORY_KINDS, type Device } from '../api/types';
 import { Button } from '../components/Button';
 import { Alert, Card } from '../components/Card';
 import { SelectField, TextField } from '../components/Field';
+import { KneeSettingsFields } from '../components/knee/KneeSettingsFields';
 import { StabilityPanel } from '../components/stability/StabilityPanel';
 import { clampToRobust, roundInside, strokeRange } from '../components/stability/stabilityMath';
 import type { StabilityMap } from '../api/stability';
@@ -17,7 +18,11 @@ import {
   type SessionFormField,
   type SessionFormValues,
 } from '../lib/sessionForm';
+import { DEFAULT_KNEE_FORM, validateKneeForm, type KneeFormErrors, type KneeFormField, type KneeFormValues } from '../lib/kneeSessionForm';
 import { useActiveSessions } from '../session/ActiveSessions';
+
+/** Device kinds a session can be started on from this page. */
+const SESSION_KINDS = new Set(['pneumatic', 'knee_exo']);
 
 function serverErrorTitle(err: unknown): string {
   if (!(err instanceof ApiError)) return 'Could not start the session';
@@ -52,6 +57,9 @@ export function NewSessionPage() {
   // The stability map of the current settings: typed gains are clamped to its robust region.
   const stabilityMap = useRef<StabilityMap | null>(null);
   const [clampNote, setClampNote] = useState<string | null>(null);
+  // The knee exoskeleton's settings (kept while switching modes or devices).
+  const [kneeValues, setKneeValues] = useState<KneeFormValues>(DEFAULT_KNEE_FORM);
+  const [kneeErrors, setKneeErrors] = useState<KneeFormErrors>({});
 
   // One load is enough here; the Devices page is the live view.
   useEffect(() => {
@@ -61,7 +69,7 @@ export function NewSessionPage() {
       .then((list) => {
         setDevices(list);
         // Pick the only candidate automatically if nothing was chosen yet.
-        const candidates = list.filter((d) => d.online && d.kind === 'pneumatic');
+        const candidates = list.filter((d) => d.online && SESSION_KINDS.has(d.kind));
         setValues((v) => (v.device_id || candidates.length !== 1 ? v : { ...v, device_id: candidates[0]!.id }));
       })
       .catch((err: unknown) => {
@@ -117,12 +125,28 @@ export function NewSessionPage() {
     return true;
   };
 
+  const chosenKind = (devices ?? []).find((d) => d.id === values.device_id)?.kind ?? null;
+  const isKnee = chosenKind === 'knee_exo';
+  const setKnee = (field: KneeFormField, value: string) => {
+    setKneeValues((v) => ({ ...v, [field]: value }));
+    setKneeErrors((errs) => (errs[field] ? { ...errs, [field]: undefined } : errs));
+  };
+
   const onSubmit = async (e: FormEvent) => {
     e.preventDefault();
-    // Gains outside the region are moved in first; the therapist sees them before starting.
-    if (clampGains()) return;
-    const { errors: found, request } = validateSessionForm(values);
-    setErrors(found);
+    let request;
+    if (isKnee) {
+      const checked = validateKneeForm(values.device_id, values.mode, kneeValues);
+      setKneeErrors(checked.errors);
+      setErrors(checked.errors.device_id ? { device_id: checked.errors.device_id } : {});
+      request = checked.request;
+    } else {
+      // Gains outside the region are moved in first; the therapist sees them before starting.
+      if (clampGains()) return;
+      const checked = validateSessionForm(values);
+      setErrors(checked.errors);
+      request = checked.request;
+    }
     if (!request) return;
     setSubmitting(true);
     setServerError(null);
@@ -136,7 +160,7 @@ export function NewSessionPage() {
     }
   };
 
-  const online = (devices ?? []).filter((d) => d.online && d.kind === 'pneumatic');
+  const online = (devices ?? []).filter((d) => d.online && SESSION_KINDS.has(d.kind));
   // Keep a device chosen via the URL selectable even if it is not listed as online.
   const chosenMissing = values.device_id !== '' && !online.some((d) => d.id === values.device_id);
 
@@ -170,12 +194,12 @@ export function NewSessionPage() {
                   value={values.device_id}
                   onChange={set('device_id')}
                   error={errors.device_id}
-                  hint={devices !== null && online.length === 0 ? 'No pneumatic device is online.' : undefined}
+                  hint={devices !== null && online.length === 0 ? 'No device is online.' : undefined}
                 >
                   <option value="">{devices === null && !devicesError ? 'Loading…' : 'Choose a device'}</option>
                   {online.map((d) => (
                     <option key={d.id} value={d.id}>
-                      {d.id}
+                      {d.id} · {d.kind === 'knee_exo' ? 'knee exoskeleton' : d.kind}
                       {d.busy_session_id ? ' (busy)' : ''}
                     </option>
                   ))}
@@ -201,6 +225,10 @@ export function NewSessionPage() {
               </div>
             </fieldset>
 
+            {isKnee ? (
+              <KneeSettingsFields mode={values.mode} values={kneeValues} errors={kneeErrors} onChange={setKnee} />
+            ) : (
+              <>
             <fieldset>
               <legend>Admittance gains</legend>
               <div className="form-row">
@@ -286,6 +314,9 @@ export function NewSessionPage() {
                 )}
               </div>
             </fieldset>
+
+              </>
+            )}
 
             <div className="form-actions">
               <Button type="submit" variant="primary" disabled={submitting} data-testid="btn-start-session">

@@ -5,10 +5,12 @@ import { recordings } from '../api/records';
 import type { RecordingEvent, RecordingSeries, RecordingSummary } from '../api/recordTypes';
 import { Button } from '../components/Button';
 import { Alert, Card } from '../components/Card';
+import { EmgReview } from '../components/knee/EmgReview';
 import { PatientLink } from '../components/records/PatientLink';
 import { EVENT_STYLE, ReviewChart, type ChartColumns } from '../components/ReviewChart';
 import { SessionStateBadge } from '../components/StatusBadge';
 import { fixed, formatDateTime } from '../lib/format';
+import { settingsSummary } from '../lib/kneeFormat';
 import { normalizeEvents, normalizeSummary } from '../lib/recording';
 import { MAX_SERIES_POINTS } from '../lib/query';
 import {
@@ -278,10 +280,8 @@ export function SessionReviewPage() {
               <dd>{s.mode}</dd>
             </div>
             <div>
-              <dt>Gains</dt>
-              <dd className="num">
-                K {s.gains.K_ad_N_per_m} N/m · C {s.gains.C_ad_N_s_per_m} N·s/m · M {s.gains.M_ad_kg} kg
-              </dd>
+              <dt>{(s.device_kind ?? 'pneumatic') === 'pneumatic' ? 'Gains' : 'Settings'}</dt>
+              <dd className="num">{settingsSummary(s)}</dd>
             </div>
             <div>
               <dt>Started</dt>
@@ -401,6 +401,7 @@ export function SessionReviewPage() {
             </div>
           </Card>
           <ChannelStatsCard summary={summary.data} channels={channels} />
+          {s?.device_kind === 'knee_exo' && <EmgReview session={s} />}
         </>
       )}
       {!summary.data && !summary.error && <p className="muted">Loading the recording…</p>}

@@ -1,0 +1,118 @@
+import { useEffect, useRef } from 'react';
+import uPlot from 'uplot';
+import 'uplot/dist/uPlot.min.css';
+import { muscleLabel, type LiveEmg } from '../../lib/emgLive';
+import { StatusBadge } from '../StatusBadge';
+
+const HEIGHT = 200;
+const AXIS_FONT = '14px system-ui, sans-serif';
+const LABEL_FONT = '700 14px system-ui, sans-serif';
+// EMG charts redraw at most this often: three charts of 2500 points at 60 fps
+// would cost the page more than the signal shows.
+const REDRAW_MS = 100;
+
+function options(width: number, windowS: number): uPlot.Options {
+  const axis = { font: AXIS_FONT, labelFont: LABEL_FONT, stroke: '#0b1220', labelSize: 24 };
+  return {
+    width,
+    height: HEIGHT,
+    cursor: { drag: { x: false, y: false } },
+    legend: { live: false },
+    scales: {
+      x: {
+        time: false,
+        range: (_u, min, max) => {
+          if (min == null || max == null) return [0, windowS];
+          const lo = Math.max(min, max - windowS);
+          return [lo, lo + windowS];
+        },
+      },
+      y: { auto: true },
+    },
+    series: [
+      { label: 'time [s]' },
+      { label: 'raw [mV]', stroke: '#7d8aa0', width: 1, spanGaps: true },
+      { label: 'envelope [mV]', stroke: '#b3141b', width: 3, spanGaps: true },
+    ],
+    axes: [
+      { ...axis, label: 'time [s]', size: 40 },
+      { ...axis, label: 'EMG [mV]', size: 64 },
+    ],
+  };
+}
+
+function EmgChannelChart({ emg, channel, frozen }: { emg: LiveEmg; channel: string; frozen: boolean }) {
+  const ref = useRef<HTMLDivElement>(null);
+  const plotRef = useRef<uPlot | null>(null);
+
+  useEffect(() => {
+    const el = ref.current;
+    if (!el) return;
+    const plot = new uPlot(options(el.clientWidth || 600, emg.raw.windowS), emg.columns(channel), el);
+    plotRef.current = plot;
+    const ro = new ResizeObserver(() => {
+      const w = el.clientWidth;
+      if (w > 0 && w !== plot.width) plot.setSize({ width: w, height: HEIGHT });
+    });
+    ro.observe(el);
+    return () => {
+      ro.disconnect();
+      plot.destroy();
+      plotRef.current = null;
+    };
+  }, [emg, channel]);
+
+  useEffect(() => {
+    const el = ref.current;
+    let drawn = -1;
+    const draw = () => {
+      if (plotRef.current && el && emg.version !== drawn) {
+        drawn = emg.version;
+        plotRef.current.setData(emg.columns(channel));
+        el.dataset.samples = String(emg.total);
+      }
+    };
+    draw();
+    if (frozen) return;
+    const timer = setInterval(draw, REDRAW_MS);
+    return () => clearInterval(timer);
+  }, [emg, channel, frozen]);
+
+  return (
+    <figure className="group-chart">
+      <figcaption>
+        {muscleLabel(channel)} <span className="mono muted">{channel}</span>
+      </figcaption>
+      <div ref={ref} className="group-plot" data-testid={`live-emg-${channel}`} data-samples="0" />
+    </figure>
+  );
+}
+
+/** Raw and envelope per channel, live, with the relay's gap and reject counters. */
+export function EmgLiveCharts({ emg, channels, frozen }: { emg: LiveEmg; channels: string[]; frozen: boolean }) {
+  const c = emg.counters;
+  return (
+    <div data-testid="live-emg">
+      <p className="chart-note">
+        Raw signal (grey, largest sample per 4 ms) and linear envelope (red: band-pass 20–450 Hz, 50 Hz notch, full-wave
+        rectification, 6 Hz low-pass), computed on the server as the blocks arrive.{' '}
+        <span data-testid="emg-counters">
+          Blocks {c.frames} ·{' '}
+          {c.gaps > 0 ? (
+            <StatusBadge tone="warning" label={`${c.gaps} gaps (${c.missing_samples} samples missing)`} testId="emg-gaps" />
+          ) : (
+            <span data-testid="emg-gaps">no gaps</span>
+          )}
+          {c.rejected > 0 ? ` · ${c.rejected} bad blocks rejected` : ''}
+        </span>
+      </p>
+      {channels.length === 0 ? (
+        <p className="muted" data-testid="emg-waiting">
+          Waiting for EMG…
+        </p>
+      ) : (
+        channels.map((ch) => <EmgChannelChart key={ch} emg={emg} channel={ch} frozen={frozen} />)
+      )}
+    </div>
+  );
+}
