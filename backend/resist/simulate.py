@@ -22,6 +22,24 @@ The steps, as the paper's simulation section describes them:
 Metrics: ``opposition_fraction`` is the share of (sample, joint) pairs in
 which the cable torque on the joint has the opposite sign of the patient's
 torque (Fig. 6c-d of the paper, both joints pooled); per joint too.
+
+Why the knee's share stays near 96 % (the paper reports 99.7 %): the knee's
+patient torque follows tau_r of eq. 45, and with Table 2 and eq. 43 the torque
+that moves the leg along eq. 43 changes sign twice per cycle (t = 0.49 s and
+1.40 s; under 0.25 N m for 11.5 % of the time), whereas the hip's stays
+between -20.4 and -8.6 N m. The passive-run tau_r does the same: the knee's
+patient torque changes sign 20 times in 20 s, the hip's never. The law can
+only oppose tau_p_hat(k), which eqs. 13-14 make one sample late, so each sign
+change costs about one knee sample whatever the gains; even alpha = 1 (cables
+= -K_tau tau_p_hat exactly) keeps the knee near 98.4 %. With the paper's
+alpha = 0.8 (seeds 0-4) the commanded knee torque tau_d has the patient's
+sign in 1.7-2.4 % of the samples (the late estimate's 0.8-1 % included; the
+rest is the impedance term outweighing -alpha K_tau tau_p_hat near the
+crossings), and the 2 N step limit keeps the cables from following a
+correctly signed command in another 1.6-2.1 %. The breakdown metrics measure
+each part: ``commanded_opposition_fraction_per_joint`` (sign of tau_d against
+tau_p), ``estimate_sign_agreement_per_joint`` (tau_p_hat(k) with tau_p(k)'s
+sign) and ``patient_torque_sign_changes``.
 """
 
 from __future__ import annotations
@@ -289,6 +307,10 @@ def simulate(setup: SimulationSetup) -> SimulationResult:
         "opposition_fraction": float(np.mean(opposing)),
         "opposition_fraction_per_joint": [float(v) for v in np.mean(opposing, axis=0)],
         "opposition_fraction_torque_vector": float(np.mean(np.sum(tau_p * tau_c, axis=1) < 0)),
+        "commanded_opposition_fraction_per_joint": [float(v) for v in np.mean(np.sign(tau_p) * np.sign(tau_d) < 0, axis=0)],
+        # The law acts on tau_p_hat(k), which estimates tau_p(k - 1): its sign is wrong just after each sign change.
+        "estimate_sign_agreement_per_joint": [float(v) for v in np.mean(np.sign(tau_p_hat) == np.sign(tau_p), axis=0)],
+        "patient_torque_sign_changes": [int(v) for v in np.sum(np.sign(tau_p[1:]) != np.sign(tau_p[:-1]), axis=0)],
         "max_force_N": float(forces.max()),
         "min_force_N": float(forces.min()),
         "max_force_step_N": float(steps.max()),
@@ -311,6 +333,9 @@ def simulate(setup: SimulationSetup) -> SimulationResult:
             "rms_true_tau_m_training_Nm": _rms(train_true),
         },
         "calibration_rms_tracking_error_rad": list(cal.rms_tracking_error_rad),
+        # The passive run along eq. 43 that gives tau_r: with Table 3 the cables cannot extend the knee at
+        # the reference poses of t = 0.6 .. 1.4 s (every knee row of B >= 0), so it does not track there.
+        "reference_run_rms_tracking_error_rad": list(ref_run.rms_tracking_error_rad),
         "distribution_fallbacks": ctrl.distributor.fallbacks,
     }
     return SimulationResult(t, tau_p, tau_p_hat, tau_c, tau_d, tau_m, forces, theta, theta_d, theta_r, exact, cal.fit, metrics)

@@ -177,3 +177,17 @@ def test_inverse_dynamics_at_rest_is_gravity_and_springs():
 def test_bad_leg_parameters_are_rejected(bad):
     with pytest.raises(ValueError):
         LegParameters(**bad)
+
+
+def test_table3_cables_cannot_extend_the_knee_in_mid_cycle_of_eq43():
+    """With the digest's reading of Table 3, every knee entry of B is >= 0 at the reference poses
+    of t = 0.6 .. 1.4 s (hip flexed past about 40 deg): no cable gives knee-extension torque there,
+    so a passive run along eq. 43 cannot hold the knee back (it overshoots; see the simulate
+    metric reference_run_rms_tracking_error_rad). Near the start of the cycle cable 4 can.
+    """
+    ref = ReferenceMotion()
+    for t in np.arange(0.6, 1.4001, 0.05):
+        B = cable_jacobian(ref.at(float(t))[0])
+        assert np.all(B[1] >= 0.0), t
+    for t in (0.0, 0.2, 0.4, 1.6, 1.8):
+        assert cable_jacobian(ref.at(t)[0])[1].min() < 0.0, t

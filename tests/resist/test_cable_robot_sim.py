@@ -165,3 +165,18 @@ def test_info_is_json_ready_for_the_device_node():
 
     info = json.loads(json.dumps(CableRobotSimulator().info()))
     assert info["kind"] == "cable" and info["measurement_fields"][0] == "t_s" and len(info["measurement_fields"]) == 11
+
+
+@pytest.mark.parametrize("innate", [NO_INNATE, InnateTorqueModel()])
+def test_knee_reference_torque_changes_sign_twice_per_cycle_the_hips_never(innate):
+    """The torque that moves the leg along eq. 43 (Table 2): the knee's crosses zero at t = 0.49 s
+    and 1.40 s of every cycle and is under 0.25 N m for 11.5 % of the time; the hip's stays
+    in -20.4 .. -8.6 N m. This is why a sign criterion is fragile at the knee only."""
+    tau_r = reference_torque_Nm(2000, 0.01, innate=innate)
+    s = np.sign(tau_r)
+    knee = np.flatnonzero(s[1:, 1] != s[:-1, 1])
+    hip = np.flatnonzero(s[1:, 0] != s[:-1, 0])
+    assert hip.size == 0 and tau_r[:, 0].max() < -8.0
+    assert knee.size == 20
+    np.testing.assert_allclose(0.01 * knee[:2], [0.49, 1.40], atol=0.011)
+    assert 0.10 < np.mean(np.abs(tau_r[:, 1]) < 0.25) < 0.13

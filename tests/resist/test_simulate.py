@@ -10,7 +10,7 @@ from backend.resist.force_distribution import LimitsError
 from backend.resist.simulate import OVERRIDE_NAMES, SimulationSetup, simulate
 from hardware.plants.cable_leg import GeometryError, InnateTorqueModel
 
-SEEDS = (0, 1, 2)
+SEEDS = (0, 1, 2, 3, 4)
 
 
 @pytest.fixture(scope="module")
@@ -29,20 +29,59 @@ def test_every_cable_force_stays_in_its_limits_at_every_sample(runs):
 
 
 def test_cables_oppose_the_patients_torque(runs):
+    """The measured shares, with floors just under them (they fail if the law gets worse).
+
+    Measured with the paper's parameters over 20 s, seeds 0-4: hip 99.95 % (the one lost
+    sample is k = 0, before any estimate), knee 95.55-96.75 %, both joints pooled
+    97.75-98.35 % (mean 98.08 %), joint-torque vector (tau_p . tau_cable < 0) 99.95 %.
+    The paper reports 99.7 %; per joint the knee does not get there, and
+    test_why_the_knee_falls_short_of_the_paper documents why.
+    """
     for seed, r in runs.items():
         m = r.metrics
         hip, knee = m["opposition_fraction_per_joint"]
-        # The paper reports 99.7 %. The hip meets 99 % on every seed (99.95 %), and so does
-        # the joint-torque vector (tau_p . tau_cable < 0). The knee falls short (about 96 %):
-        # its commanded torque is dominated by the hip's patient torque coupled through
-        # (beta + (I - alpha) M_d M^-1)^-1 of eq. 24 (M_d = 1 N m s^2 against a knee inertia
-        # of about 0.06 kg m^2), which the impedance terms nearly cancel, so near the knee's
-        # zero crossings the sign is decided by small differences; and the knee's small cable
-        # moment arms at 2 N per sample cannot follow its fast reversals.
-        assert hip >= 0.99, seed
-        assert m["opposition_fraction_torque_vector"] >= 0.99, seed
-        assert knee >= 0.95, seed
-        assert m["opposition_fraction"] >= 0.975, seed
+        assert hip >= 0.999, seed
+        assert m["opposition_fraction_torque_vector"] >= 0.999, seed
+        assert knee >= 0.955, (seed, knee)
+        assert m["opposition_fraction"] >= 0.977, (seed, m["opposition_fraction"])
+    pooled = np.mean([r.metrics["opposition_fraction"] for r in runs.values()])
+    assert pooled >= 0.980, pooled
+
+
+def test_why_the_knee_falls_short_of_the_paper(runs):
+    """The knee's patient torque changes sign 20 times in 20 s and the law only sees it one sample late.
+
+    Eqs. 13-14 give tau_p_hat(k) from the sensors of sample k - 1, so just after every sign
+    change of tau_p the law opposes the old sign: at least 15 knee samples (0.75 %) are
+    lost whatever the gains (measured 17-19). The commanded knee torque tau_d has the
+    opposing sign in 97.6-98.35 % of the samples; the 2 N step limit loses a further
+    1.6-2.1 % (commanded sign right, cables not there yet).
+    """
+    for seed, r in runs.items():
+        m = r.metrics
+        assert m["patient_torque_sign_changes"] == [0, 20], seed
+        hip_est, knee_est = m["estimate_sign_agreement_per_joint"]
+        assert hip_est >= 0.999 and 0.985 <= knee_est <= 1 - 15 / 2000, (seed, knee_est)
+        cmd_hip, cmd_knee = m["commanded_opposition_fraction_per_joint"]
+        assert cmd_hip >= 0.999 and cmd_knee >= 0.975, (seed, cmd_knee)
+        assert m["opposition_fraction_per_joint"][1] < cmd_knee, seed
+
+
+def test_even_pure_torque_opposition_keeps_the_knee_under_99_percent():
+    """alpha = 1 (cables = -K_tau tau_p_hat exactly): pooled 99.15 %, knee 98.35 % (seed 0).
+
+    The commanded share then equals the estimate's sign agreement (an identity of eq. 24
+    with alpha = I), which the one-sample-late estimate caps below 99.25 % at the knee; so
+    the paper's 99.7 % pooled per joint (knee >= 99.45 %) is out of reach of this law with
+    these parameters. This is the only change of eq. 41 that meets 99 % pooled.
+    """
+    r = simulate(SimulationSetup.from_overrides({"alpha": 1.0}, seed=0))
+    m = r.metrics
+    assert m["commanded_opposition_fraction_per_joint"] == m["estimate_sign_agreement_per_joint"]
+    assert m["estimate_sign_agreement_per_joint"][1] <= 1 - 15 / 2000
+    assert m["opposition_fraction_per_joint"][1] < 0.99
+    assert m["opposition_fraction"] >= 0.99, m["opposition_fraction"]
+    assert m["max_force_N"] <= 100.0 and m["min_force_N"] >= 0.1 and m["max_force_step_N"] <= 2.0
 
 
 def test_estimated_patient_torque_follows_the_simulated_one(runs):
