@@ -1,0 +1,26 @@
+import { describe, expect, it } from 'vitest';
+import { START_TIMEOUT_MS, viewerState, type Viewer3DInfo } from './viewer3d';
+
+const info = (running: boolean): Viewer3DInfo => ({
+  url: 'http://127.0.0.1:8081/?websocket=ws://127.0.0.1:8081/sessions/abc',
+  running,
+  port: 8081,
+  viewers: 0,
+  sessions: {},
+});
+
+describe('viewerState', () => {
+  it('shows the page once the viewer runs, with the URL the backend built', () => {
+    expect(viewerState(info(true), 0)).toEqual({ kind: 'ready', url: info(true).url });
+  });
+
+  it('waits while the viewer starts, then says it did not come', () => {
+    expect(viewerState(null, 0).kind).toBe('starting');
+    expect(viewerState(info(false), START_TIMEOUT_MS - 1).kind).toBe('starting');
+    expect(viewerState(info(false), START_TIMEOUT_MS).kind).toBe('error');
+  });
+
+  it('shows a running viewer even after a slow start', () => {
+    expect(viewerState(info(true), 10 * START_TIMEOUT_MS).kind).toBe('ready');
+  });
+});
