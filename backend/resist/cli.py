@@ -12,7 +12,9 @@ A contract other checks use. ``backend/cli.py`` wires it through
     ``rms_tracking_error_rad`` is RMS(theta_d - theta) against the controller's desired
     state (theta(k - N_d) in active-resistive, eq. 23; eq. 43 in the other modes);
     ``rms_deviation_from_reference_rad`` is against eq. 43. ``opposition_fraction``
-    pools both joints (Fig. 6c-d); per joint and torque-vector variants are printed too.
+    pools both joints (Fig. 6c-d); per joint and torque-vector variants are printed too,
+    with the knee's breakdown (``patient_torque_sign_changes``,
+    ``estimate_sign_agreement_per_joint``, ``commanded_opposition_fraction_per_joint``).
     NAME is a symbol of Tables 2-4, eq. 41 or eqs. 46-47 (``m1 m2 l1 l2 R1 R2 c1 c2 K1
     K2 C1 C2 T N_d F_max F_min dF_max M_d C_d K_d K_tau alpha P_x1..P_y4 d1..d4 w1..w4
     ...``), in SI units; gains set both joints.
@@ -92,7 +94,11 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             f"  forces {m['min_force_N']:.3g}..{m['max_force_N']:.4g} N, largest step {m['max_force_step_N']:.4g} N\n"
             f"  RMS tracking error hip {m['rms_tracking_error_rad'][0]:.4f} rad, knee {m['rms_tracking_error_rad'][1]:.4f} rad\n"
             f"  RMS patient-torque estimation error hip {m['rms_tau_patient_estimation_error_Nm'][0]:.3g} N m, "
-            f"knee {m['rms_tau_patient_estimation_error_Nm'][1]:.3g} N m"
+            f"knee {m['rms_tau_patient_estimation_error_Nm'][1]:.3g} N m\n"
+            # Why the knee's share is lower (see backend.resist.simulate): sign changes seen one sample late.
+            f"  knee: patient torque changes sign {m['patient_torque_sign_changes'][1]} times, its estimate has "
+            f"its sign {100 * m['estimate_sign_agreement_per_joint'][1]:.2f} %, the command opposes it "
+            f"{100 * m['commanded_opposition_fraction_per_joint'][1]:.2f} %, the cables {100 * knee:.2f} %"
         )
     return 0
 

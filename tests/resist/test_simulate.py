@@ -5,10 +5,12 @@ import math
 import numpy as np
 import pytest
 
-from backend.resist.controller import ConfigError
+from backend.resist.calibration import CALIBRATION_MOTION, calibrate
+from backend.resist.controller import CableController, ConfigError
 from backend.resist.force_distribution import LimitsError
 from backend.resist.simulate import OVERRIDE_NAMES, SimulationSetup, simulate
-from hardware.plants.cable_leg import GeometryError, InnateTorqueModel
+from hardware.plants.cable_leg import GeometryError, InnateTorqueModel, ReferenceMotion
+from hardware.sim.cable_robot import CableRobotSimulator
 
 SEEDS = (0, 1, 2, 3, 4)
 
@@ -115,6 +117,54 @@ def test_cable_torque_tracks_the_command(runs):
         err = r.metrics["rms_cable_torque_error_Nm"]
         rms = np.sqrt(np.mean(r.tau_d_Nm**2, axis=0))
         assert err[0] < 0.1 * rms[0] and err[1] < 0.2 * rms[1]
+
+
+def _opposition_with_current_patient_torque(setup):
+    """Per-joint opposition when the law is fed tau_p(k) itself instead of eq. 14's tau_p_hat(k).
+
+    A reading experiment, not a controller: it peeks at the simulated patient's torque of the
+    coming period (restoring the random generator), which no sensor can deliver.
+    """
+    robot_cfg, base = setup.robot_config(), setup.controller_config()
+    cal = calibrate(CableRobotSimulator(robot_cfg), base, setup.calibration_duration_s, motion=CALIBRATION_MOTION)
+    ref = calibrate(CableRobotSimulator(robot_cfg), base, setup.duration_s, motion=None)
+    sim = CableRobotSimulator(robot_cfg)
+    patient = sim.start_patient_effort(ref.tau_d_Nm, setup.patient, ReferenceMotion())
+    patient.periodic_steps = 200
+    ctrl = CableController(setup.controller_config(cal.fit))
+    estimate = ctrl.estimator.update
+    coming = [0.0, 0.0]
+
+    def update(*args):
+        return (*estimate(*args)[:4], coming[0], coming[1])
+
+    ctrl.estimator.update = update
+    opposing = []
+    for _ in range(round(setup.duration_s / setup.period_s)):
+        saved = (patient.k, list(patient.tau), list(patient.tau_r_prev), sim._rng.bit_generator.state)
+        coming[:] = patient.next()
+        patient.k, patient.tau, patient.tau_r_prev = saved[0], saved[1], saved[2]
+        sim._rng.bit_generator.state = saved[3]
+        out = ctrl.step(sim.measure())
+        sim.apply(out.forces_N)
+        sim.advance(setup.period_s)
+        assert tuple(sim.truth["tau_p"]) == tuple(coming)
+        opposing.append(np.sign(sim.truth["tau_p"]) * np.sign(sim.truth["tau_cable"]) < 0)
+    return np.mean(opposing, axis=0)
+
+
+@pytest.mark.slow
+def test_the_papers_997_needs_the_current_patient_torque_and_alpha_1():
+    """The reading that reaches the paper's 99.7 % pooled per joint (seed 0, about 8 s).
+
+    alpha = 1 with the current tau_p: hip 100 %, knee 99.55 %, pooled 99.78 %. Either change
+    alone falls short: alpha = 0.8 with the current tau_p gives knee 97.2 % (pooled 98.6 %);
+    alpha = 1 with eq. 14's late estimate gives knee 98.35 % (pooled 99.15 %).
+    """
+    hip, knee = _opposition_with_current_patient_torque(SimulationSetup.from_overrides({"alpha": 1.0}, seed=0))
+    assert hip >= 0.999 and knee >= 0.994 and (hip + knee) / 2 >= 0.997, (hip, knee)
+    hip, knee = _opposition_with_current_patient_torque(SimulationSetup(seed=0))
+    assert knee < 0.98 and (hip + knee) / 2 < 0.99, (hip, knee)
 
 
 @pytest.mark.parametrize(
