@@ -55,7 +55,7 @@ def test_why_the_knee_falls_short_of_the_paper(runs):
 
     Eqs. 13-14 give tau_p_hat(k) from the sensors of sample k - 1, so just after every sign
     change of tau_p the law opposes the old sign: at least 15 knee samples (0.75 %) are
-    lost whatever the gains (measured 17-19). The commanded knee torque tau_d has the
+    lost whatever the gains (measured 16-19, k = 0 included). The commanded knee torque tau_d has the
     opposing sign in 97.6-98.35 % of the samples; the 2 N step limit loses a further
     1.6-2.1 % (commanded sign right, cables not there yet).
     """
