@@ -17,6 +17,7 @@ import { LoginPage } from './pages/LoginPage';
 import { NewPatientPage } from './pages/NewPatientPage';
 import { NewSessionRoute } from './pages/NewSessionRoute';
 import { NotFoundPage } from './pages/NotFoundPage';
+import { IdentificationPage } from './pages/IdentificationPage';
 import { PatientProfilePage } from './pages/PatientProfilePage';
 import { PatientsPage } from './pages/PatientsPage';
 import { SessionReviewPage } from './pages/SessionReviewPage';
@@ -134,6 +135,7 @@ export function App() {
           <Route path="/patients" element={<PatientsPage />} />
           <Route path="/patients/new" element={<NewPatientPage />} />
           <Route path="/patients/:id" element={<PatientProfilePage />} />
+          <Route path="/patients/:id/identification" element={<IdentificationPage />} />
           <Route path="/session" element={<Navigate to="/session/new" replace />} />
           <Route path="/session/new" element={<NewSessionRoute />} />
           <Route path="/session/:id" element={<LiveSessionPage />} />
