@@ -1,14 +1,30 @@
 """An identification run on the simulated rig over HTTP: progress while it runs, the
 pooled fit stored with the protocol, an abort named, bad plans refused, access.
 
-Two tests, one backend each: a backend takes seconds to start on a loaded machine."""
+The tests share one backend (it takes seconds to start on a loaded machine); each
+counts the patient's identifications before and after, not from zero."""
 
 from __future__ import annotations
 
 import time
+import uuid
+
+import pytest
 
 from hardware.plants.leg3dof import TABLE3_NOMINAL
+from tests.conftest import Backend
 from tests.records.test_identifications import SUBJECT
+
+
+@pytest.fixture(scope="module")
+def backend():
+    b = Backend(f"t{uuid.uuid4().hex[:10]}")
+    yield b
+    b.close()
+
+
+def _count(backend) -> int:
+    return len(backend.client.get(f"/api/patients/{backend.patient_id}/identifications").json())
 
 
 def _follow(client, identification_id: int, timeout_s: float = 120.0) -> tuple[dict, list[dict]]:
@@ -27,6 +43,7 @@ def _follow(client, identification_id: int, timeout_s: float = 120.0) -> tuple[d
 
 def test_a_rig_run_reports_its_progress_and_stores_the_pooled_fit_with_its_protocol(backend):
     pid = backend.patient_id
+    before = _count(backend)
     # No configuration list: start in 2 and follow the suggestions, 4 records.
     r = backend.client.post(f"/api/patients/{pid}/identifications/rig-run", json={"duration_s": 2.0, "subject": SUBJECT})
     assert r.status_code == 202, r.text
@@ -55,13 +72,14 @@ def test_a_rig_run_reports_its_progress_and_stores_the_pooled_fit_with_its_proto
     assert len(result["fit"]["records"]) == 4 and result["fit"]["records"][0]["traces"]["t_s"]
     assert set(result["foot_model"]) == set(chosen)
     history = backend.client.get(f"/api/patients/{pid}/identifications").json()
-    assert [(h["id"], h["source"]) for h in history] == [(done["id"], "rig")]
+    assert len(history) == before + 1 and (history[0]["id"], history[0]["source"]) == (done["id"], "rig")
     audit = backend.login("admin").get("/api/audit", params={"action": "patient.identification.create"}).json()
     assert any(e["target_id"] == str(done["id"]) and e["target_type"] == "identification" for e in audit["entries"])
 
 
 def test_an_abort_fails_the_row_with_its_reason_bad_plans_are_refused_and_access_follows_the_patient(backend):
     pid = backend.patient_id
+    before = _count(backend)
     url = f"/api/patients/{pid}/identifications/rig-run"
     for body, why in (
         ({}, "duration_s"),
@@ -77,7 +95,7 @@ def test_an_abort_fails_the_row_with_its_reason_bad_plans_are_refused_and_access
     body = {"configurations": ["2"], "duration_s": 2.0, "subject": SUBJECT}
     assert backend.login("viewer").post(url, json=body).status_code in (403, 404)
     assert backend.login("therapist2").post(url, json=body).status_code == 404
-    assert backend.client.get(f"/api/patients/{pid}/identifications").json() == []  # nothing stored
+    assert _count(backend) == before  # nothing stored
 
     # A leg twenty times softer than the nominal the first force is designed for.
     soft = {k: v * (0.05 if k[0] in "KC" else 1.0) for k, v in TABLE3_NOMINAL.as_dict().items()}
