@@ -41,6 +41,8 @@ from backend.session.admittance import InnerPdGains
 from backend.session.service import SessionManager
 from backend.session.views import router as session_router
 from backend.stability.views import router as stability_router
+from backend.viewer3d.supervisor import Viewer3DSupervisor
+from backend.viewer3d.views import router as viewer3d_router
 from hardware.profiles import load_rig_profile
 from hardware.zenoh_config import make_config
 
@@ -91,6 +93,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.state.zenoh = session
         app.state.devices = devices
         app.state.sessions = sessions
+        # The cable robot's 3-D view: its own process, started once a cable session runs.
+        app.state.viewer3d = Viewer3DSupervisor(
+            site=settings.site, port=settings.viser_port, zenoh_connect=settings.worker_endpoints(), list_sessions=sessions.list
+        )
+        app.state.viewer3d.start()
         with db.session() as startup:
             mark_interrupted(startup)
         app.state.background_tasks = set()  # fits in the compute pool, held until they end
@@ -101,6 +108,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             yield
         finally:
             sessions.stop_all()
+            app.state.viewer3d.close()
             app.state.compute.close()
             session.close()
             db.dispose()
@@ -113,6 +121,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     for router in (assist_router, assist_session_router, emg_router, emg_compare_router):
         app.include_router(router)
     app.include_router(identification_router)
+    app.include_router(viewer3d_router)
 
     app.add_middleware(AccessLog)
 

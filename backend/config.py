@@ -51,6 +51,8 @@ class Settings:
     absolute_lifetime_s: float = 12 * 3600
     # A device whose state frames stop for this long faults its session.
     link_timeout_s: float = 0.5
+    # The cable robot's 3-D view (viser) listens on loopback on this port.
+    viser_port: int = 8081
 
     @property
     def effective_database_url(self) -> str:
@@ -96,6 +98,8 @@ class Settings:
             values["opentelemetry"] = env["REHAB_OPENTELEMETRY"] == "1"
         if "REHAB_ALLOW_UNSTABLE_GAINS_ON_SIMULATORS" in env:
             values["allow_unstable_on_simulators"] = env["REHAB_ALLOW_UNSTABLE_GAINS_ON_SIMULATORS"] == "1"
+        if "REHAB_VISER_PORT" in env:
+            values["viser_port"] = int(env["REHAB_VISER_PORT"])
         for name in ("inactivity_timeout_s", "absolute_lifetime_s"):
             if f"REHAB_{name.upper()}" in env:
                 values[name] = float(env[f"REHAB_{name.upper()}"])

@@ -23,7 +23,7 @@ Examples
 >>> round(float(frame.measured.joints_m[2][2]), 3)   # the ankle, 0.938 m below the hip
 -0.938
 >>> [round(w, 1) for w in frame.cables.widths_px]
-[1.5, 7.2, 10.0, 10.0]
+[2.5, 7.5, 10.0, 10.0]
 """
 
 from __future__ import annotations
@@ -101,7 +101,7 @@ class TensionScale:
 
     f_min_N: float = 0.1
     f_max_N: float = 100.0
-    min_width_px: float = 1.5
+    min_width_px: float = 2.5
     max_width_px: float = 10.0
 
     def __post_init__(self) -> None:

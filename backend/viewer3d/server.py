@@ -61,7 +61,7 @@ TEXT_RATE_HZ = 4.0
 NO_SESSION = "(no cable session)"
 _FINISHED = ("stopped", "estopped", "faulted")
 
-_LIMB_RGB = (40, 44, 60)
+_LIMB_RGB = (25, 28, 40)
 _JOINT_RGB = (250, 250, 250)
 _GHOST_RGB = (170, 190, 225)
 _ANCHOR_RGB = (90, 90, 90)
@@ -110,11 +110,19 @@ class _Live:
         self.samples = 0
         self.rejected = 0
         self.redraws = 0
+        # Loop time of the first and the newest sample received: with ``samples``,
+        # they show whether the view got every sample in between.
+        self.first_t_s: float | None = None
+        self.last_t_s: float | None = None
         self.subscriber = None
 
     @property
     def label(self) -> str:
         return f"{self.device_id} · {self.session_id[:8]} · {self.state}"
+
+    def take_subscriber(self):
+        subscriber, self.subscriber = self.subscriber, None
+        return subscriber
 
 
 class LiveCableSessions:
@@ -134,11 +142,12 @@ class LiveCableSessions:
     def update(self, table: list[dict]) -> None:
         """Follow the supervisor's table: subscribe to new live sessions, drop gone ones."""
         wanted = {e["session_id"]: e for e in table}
+        gone = []  # undeclared outside the lock: Zenoh waits for running callbacks, which take it
         with self._lock:
             changed = False
             for sid in list(self._sessions):
                 if sid not in wanted:
-                    self._undeclare(self._sessions.pop(sid))
+                    gone.append(self._sessions.pop(sid).take_subscriber())
                     changed = True
             for sid, entry in wanted.items():
                 live = self._sessions.get(sid)
@@ -159,18 +168,11 @@ class LiveCableSessions:
                         keys.session_key(self._site, sid, "telemetry"), self._callback(live)
                     )
                 elif finished:
-                    self._undeclare(live)  # its last pose stays on screen
+                    gone.append(live.take_subscriber())  # its last pose stays on screen
             if changed:
                 self.version += 1
-
-    @staticmethod
-    def _undeclare(live: _Live) -> None:
-        if live.subscriber is not None:
-            try:
-                live.subscriber.undeclare()
-            except Exception:  # the Zenoh session may be closing
-                pass
-            live.subscriber = None
+        for subscriber in gone:
+            _undeclare(subscriber)
 
     def _callback(self, live: _Live):
         def on_sample(sample: zenoh.Sample) -> None:
@@ -198,6 +200,9 @@ class LiveCableSessions:
                 return
             live.samples += n
             live.row = np.array(frame.samples[-1], dtype=float)
+            if live.first_t_s is None:
+                live.first_t_s = float(frame.samples[0, live.columns.t_s])
+            live.last_t_s = float(live.row[live.columns.t_s])
             live.seq += 1
 
     def latest(self, session_id: str) -> tuple[_Live | None, int, np.ndarray | None]:
@@ -230,6 +235,8 @@ class LiveCableSessions:
                     "samples": s.samples,
                     "rejected": s.rejected,
                     "redraws": s.redraws,
+                    "first_t_s": s.first_t_s,
+                    "last_t_s": s.last_t_s,
                     "subscribed": s.subscriber is not None,
                 }
                 for sid, s in self._sessions.items()
@@ -237,8 +244,17 @@ class LiveCableSessions:
 
     def close(self) -> None:
         with self._lock:
-            for live in self._sessions.values():
-                self._undeclare(live)
+            gone = [live.take_subscriber() for live in self._sessions.values()]
+        for subscriber in gone:
+            _undeclare(subscriber)
+
+
+def _undeclare(subscriber) -> None:
+    if subscriber is not None:
+        try:
+            subscriber.undeclare()
+        except Exception:  # the Zenoh session may be closing
+            pass
 
 
 def requested_session(path: str | None) -> str | None:
@@ -290,6 +306,12 @@ class _ClientView:
             "(<span style='color:#bf0000'>red</span>). Pale leg: reference pose."
         )
         self.handles: dict[str, object] = {}
+        self._panel_text = ""
+
+    def _set_panel(self, text: str) -> None:
+        if text != self._panel_text:  # each assignment is a message to the browser
+            self._panel_text = text
+            self.panel.content = text
 
     # -- session choice ---------------------------------------------------------------
     def _on_choice(self, _event) -> None:
@@ -326,28 +348,47 @@ class _ClientView:
         """(Re)create the nodes for a session's geometry."""
         scene = self.client.scene
         for handle in self.handles.values():
-            handle.remove()
+            for node in handle if isinstance(handle, list) else (handle,):
+                node.remove()
         h: dict[str, object] = {}
         pose = leg_pose((0.0, 0.0), live.leg, live.cables)
         for i, p in enumerate(pose.anchors_m):
             h[f"anchor{i}"] = scene.add_box(f"/robot/anchor{i + 1}", color=_ANCHOR_RGB, dimensions=(0.06, 0.06, 0.06), position=p)
             h[f"anchor_label{i}"] = scene.add_label(f"/robot/anchor{i + 1}/label", f"P{i + 1}", position=(0.05, 0.0, 0.05))
         segments = pose.limb_segments_m
+        # Joints and attachments are point clouds, not spheres: their points travel in
+        # the same kind of message as the segments' (props), so a browser applies them
+        # in the same frame; sphere positions arrived a frame or two apart from the
+        # segments and the joints trailed the moving leg.
+        # Depth order by a few centimetres off the leg's plane (the camera is at -y): the
+        # reference behind, the cables, the leg, its attachment points in front.
+        behind, front, joints, frontmost = (0.0, 0.03, 0.0), (0.0, -0.02, 0.0), (0.0, -0.03, 0.0), (0.0, -0.04, 0.0)
         h["ghost_limbs"] = scene.add_line_segments(
-            "/robot/reference/limbs", segments, _GHOST_RGB, thickness=9.0, thickness_units="screen"
+            # Wider than the leg: a halo around it, offset where the leg lags the reference.
+            "/robot/reference/limbs", segments, _GHOST_RGB, thickness=22.0, thickness_units="screen", position=behind
         )
-        h["ghost_knee"] = scene.add_icosphere("/robot/reference/knee", radius=0.035, color=_GHOST_RGB, opacity=0.5, position=pose.joints_m[1])
-        h["ghost_ankle"] = scene.add_icosphere("/robot/reference/ankle", radius=0.035, color=_GHOST_RGB, opacity=0.5, position=pose.joints_m[2])
+        h["ghost_joints"] = scene.add_point_cloud(
+            "/robot/reference/joints", pose.joints_m[1:], _GHOST_RGB, point_size=0.1, point_shape="circle",
+            precision="float32", position=behind,
+        )
+        h["cables"] = []
         for i in range(4):
-            h[f"cable{i}"] = scene.add_line_segments(
-                f"/robot/cable{i + 1}", pose.cable_segments_m[i : i + 1], (128, 128, 128), thickness=2.0, thickness_units="screen"
+            h["cables"].append(
+                scene.add_line_segments(
+                    f"/robot/cable{i + 1}", pose.cable_segments_m[i : i + 1], (128, 128, 128), thickness=2.0, thickness_units="screen"
+                )
             )
-            h[f"attachment{i}"] = scene.add_icosphere(
-                f"/robot/attachment{i + 1}", radius=0.012, color=(30, 30, 30), position=pose.attachments_m[i]
-            )
-        h["limbs"] = scene.add_line_segments("/robot/leg/limbs", segments, _LIMB_RGB, thickness=13.0, thickness_units="screen")
-        for name, p in zip(("hip", "knee", "ankle"), pose.joints_m):
-            h[name] = scene.add_icosphere(f"/robot/leg/{name}", radius=0.045, color=_JOINT_RGB, position=p)
+        h["limbs"] = scene.add_line_segments(
+            "/robot/leg/limbs", segments, _LIMB_RGB, thickness=11.0, thickness_units="screen", position=front
+        )
+        h["joints"] = scene.add_point_cloud(
+            "/robot/leg/joints", pose.joints_m, _JOINT_RGB, point_size=0.07, point_shape="circle", precision="float32",
+            position=joints,
+        )
+        h["attachments"] = scene.add_point_cloud(
+            "/robot/attachments", pose.attachments_m, (20, 20, 20), point_size=0.03, point_shape="circle",
+            precision="float32", position=frontmost,
+        )
         self.handles = h
 
     def redraw(self, now_s: float) -> None:
@@ -356,18 +397,18 @@ class _ClientView:
             return
         live, seq, row = self.sessions.latest(sid)
         if live is None:
-            self.panel.content = "The chosen session is not live on this backend."
+            self._set_panel("The chosen session is not live on this backend.")
             return
         if row is None:
             if self.text_limiter.ready(now_s, data_seq=-1):
-                self.panel.content = f"**{live.label}**\n\nWaiting for telemetry…"
+                self._set_panel(f"**{live.label}**\n\nWaiting for telemetry…")
             return
         if not self.limiter.ready(now_s, data_seq=seq):
             return
         try:
             frame = scene_frame(row, live.columns, live.leg, live.cables, TensionScale())
         except SceneInputError as exc:
-            self.panel.content = f"Cannot draw this sample: {exc}"
+            self._set_panel(f"Cannot draw this sample: {exc}")
             return
         key = (live.session_id, live.leg, live.cables)
         with self.client.atomic():
@@ -377,24 +418,21 @@ class _ClientView:
             self._apply(frame)
         self.sessions.count_redraw(sid)
         if self.text_limiter.ready(now_s, data_seq=seq):
-            self.panel.content = _panel_text(live.label, frame)
+            self._set_panel(_panel_text(live.label, frame))
 
     def _apply(self, frame: SceneFrame) -> None:
         h = self.handles
         m, r = frame.measured, frame.reference
         h["limbs"].points = m.limb_segments_m.astype(np.float32)
-        for name, p in zip(("hip", "knee", "ankle"), m.joints_m):
-            h[name].position = p
+        h["joints"].points = m.joints_m.astype(np.float32)
         h["ghost_limbs"].points = r.limb_segments_m.astype(np.float32)
-        h["ghost_knee"].position = r.joints_m[1]
-        h["ghost_ankle"].position = r.joints_m[2]
+        h["ghost_joints"].points = r.joints_m[1:].astype(np.float32)
+        h["attachments"].points = m.attachments_m.astype(np.float32)
         segments = m.cable_segments_m.astype(np.float32)
-        for i in range(4):
-            cable = h[f"cable{i}"]
+        for i, cable in enumerate(h["cables"]):
             cable.points = segments[i : i + 1]
             cable.colors = np.tile(np.array(_rgb8(frame.cables.colours_rgb[i]), dtype=np.uint8), (1, 2, 1))
             cable.thickness = frame.cables.widths_px[i]
-            h[f"attachment{i}"].position = m.attachments_m[i]
 
 
 def _panel_text(label: str, frame: SceneFrame) -> str:

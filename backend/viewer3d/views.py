@@ -20,6 +20,8 @@ class Viewer3DSessionStatus(BaseModel):
     samples: int
     rejected: int
     redraws: int
+    first_t_s: float | None = None
+    last_t_s: float | None = None
     subscribed: bool
 
 

@@ -43,6 +43,7 @@ POLICY: dict[tuple[str, str], set[str] | None] = {
     ("GET", "/api/audit"): ADMIN,
     ("GET", "/api/devices"): ALL,
     ("GET", "/api/devices/{device_id}"): ALL,
+    ("GET", "/api/viewer3d"): ALL,
     ("POST", "/api/devices/{device_id}/rearm"): CARERS,
     ("POST", "/api/sessions"): CARERS,
     ("GET", "/api/sessions"): ALL,

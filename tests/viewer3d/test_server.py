@@ -32,6 +32,8 @@ def test_newest_row_of_each_batch_is_kept_and_everything_counted():
     assert seq == 2 and row[0] == rows[1, 0] + 1000.0
     status = table.status()["s1"]
     assert (status["frames"], status["samples"], status["rejected"]) == (2, 6, 0)
+    t = CHANNELS.index("t_s")
+    assert status["first_t_s"] == rows[0, t] and status["last_t_s"] == rows[1, t] + 1000.0
 
 
 def test_frames_that_are_not_this_sessions_telemetry_are_counted_as_rejected():

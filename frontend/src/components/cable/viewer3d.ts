@@ -8,6 +8,8 @@ export interface Viewer3DSessionStatus {
   samples: number;
   rejected: number;
   redraws: number;
+  first_t_s: number | null;
+  last_t_s: number | null;
   subscribed: boolean;
 }
 
