@@ -16,6 +16,7 @@ of cable sessions when it changed, and keeps the viewer's latest status.
 
 from __future__ import annotations
 
+import importlib.util
 import logging
 import multiprocessing
 import threading
@@ -87,6 +88,8 @@ class Viewer3DSupervisor:
         self._status: dict = {}
         self.bound_port: int | None = None
         self.starts = 0
+        # Without viser the process could only die at its first import, every few seconds.
+        self.available = importlib.util.find_spec("viser") is not None
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="viewer3d-supervisor", daemon=True)
 
@@ -100,11 +103,15 @@ class Viewer3DSupervisor:
 
     def start(self) -> None:
         """Start following the sessions (the viewer process itself starts when needed)."""
+        if not self.available:
+            log.warning("viser is not installed: no 3-D view of the cable robot")
+            return
         self._thread.start()
 
     def info(self) -> dict:
         """Running or not, the bound port, and the viewer's per-session counters."""
         return {
+            "available": self.available,
             "running": self.running,
             "port": self.bound_port if self.running else None,
             "viewers": self._status.get("viewers", 0) if self.running else 0,
@@ -138,6 +145,8 @@ class Viewer3DSupervisor:
 
     def poll_once(self) -> None:
         """One supervision step (the thread calls it every :data:`POLL_INTERVAL_S`)."""
+        if not self.available:
+            return
         table = cable_session_table(self._list_sessions())
         alive = self._process is not None and self._process.is_alive()
         if not alive:

@@ -27,6 +27,7 @@ class Viewer3DSessionStatus(BaseModel):
 
 class Viewer3DRead(BaseModel):
     url: str
+    available: bool  # viser installed on this backend node
     running: bool
     port: int
     viewers: int
@@ -69,6 +70,7 @@ async def get_viewer3d(request: Request, session_id: str | None = Query(default=
     host = request.url.hostname or "127.0.0.1"
     return Viewer3DRead(
         url=viewer_url(host=host, port=port, session_id=session_id),
+        available=info["available"],
         running=info["running"],
         port=port,
         viewers=info["viewers"],

@@ -69,10 +69,20 @@ def test_the_viewer_process_is_not_started_without_a_live_cable_session():
     for sessions in listed:
         sup._list_sessions = lambda s=sessions: s
         sup.poll_once()
-    assert sup.starts == 0 and sup.info() == {"running": False, "port": None, "viewers": 0, "sessions": {}}
+    info = sup.info()
+    assert sup.starts == 0 and (info["running"], info["port"], info["sessions"]) == (False, None, {})
     sup.close()
 
 
 def test_viewer_url_is_the_pages_host_on_the_viewers_port():
     assert viewer_url(host="10.1.2.3", port=9001) == "http://10.1.2.3:9001/"
     assert viewer_url(host="::1", port=8081, session_id="s") == "http://[::1]:8081/?websocket=ws://[::1]:8081/sessions/s"
+
+
+def test_without_viser_the_viewer_is_never_started():
+    sup = Viewer3DSupervisor(site="demo", port=8081, zenoh_connect=[], list_sessions=lambda: [_session("c")])
+    sup.available = False  # as on a node where viser is not installed
+    sup.start()
+    sup.poll_once()
+    assert sup.starts == 0 and sup.info()["available"] is False and sup.info()["running"] is False
+    sup.close()

@@ -11,6 +11,9 @@ import pytest
 
 from tests.viewer3d.conftest import start_cable_session
 
+# viser is the view's dependency; a backend without it serves no 3-D view.
+pytest.importorskip("viser")
+
 playwright = pytest.importorskip("playwright.sync_api")
 
 CHROMIUM = "/usr/bin/chromium"

@@ -11,6 +11,9 @@ import pytest
 
 from tests.viewer3d.conftest import start_cable_session
 
+# viser is the view's dependency; a backend without it serves no 3-D view.
+pytest.importorskip("viser")
+
 
 def _wait(predicate, timeout_s: float, what: str):
     deadline = time.monotonic() + timeout_s
@@ -33,7 +36,7 @@ def test_the_viewer_receives_the_cable_sessions_telemetry(backend, start_device)
     assert before.status_code == 200, before.text
     info = before.json()
     port = info["port"]
-    assert info["running"] is False and info["url"] == f"http://127.0.0.1:{port}/"  # lazily started
+    assert info["available"] and info["running"] is False and info["url"] == f"http://127.0.0.1:{port}/"  # lazily started
     assert backend.client.get("/api/viewer3d", params={"session_id": "a/b"}).status_code == 422
 
     start_device("cable-1", kind="cable")

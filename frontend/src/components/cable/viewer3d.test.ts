@@ -1,8 +1,9 @@
 import { describe, expect, it } from 'vitest';
 import { START_TIMEOUT_MS, viewerState, type Viewer3DInfo } from './viewer3d';
 
-const info = (running: boolean): Viewer3DInfo => ({
+const info = (running: boolean, available = true): Viewer3DInfo => ({
   url: 'http://127.0.0.1:8081/?websocket=ws://127.0.0.1:8081/sessions/abc',
+  available,
   running,
   port: 8081,
   viewers: 0,
@@ -18,6 +19,10 @@ describe('viewerState', () => {
     expect(viewerState(null, 0).kind).toBe('starting');
     expect(viewerState(info(false), START_TIMEOUT_MS - 1).kind).toBe('starting');
     expect(viewerState(info(false), START_TIMEOUT_MS).kind).toBe('error');
+  });
+
+  it('says at once when the backend has no viewer', () => {
+    expect(viewerState(info(false, false), 0).kind).toBe('error');
   });
 
   it('shows a running viewer even after a slow start', () => {

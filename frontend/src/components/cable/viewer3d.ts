@@ -16,6 +16,8 @@ export interface Viewer3DSessionStatus {
 /** `GET /api/viewer3d` */
 export interface Viewer3DInfo {
   url: string;
+  /** viser installed on the backend node. */
+  available: boolean;
   running: boolean;
   port: number;
   viewers: number;
@@ -45,6 +47,9 @@ export const START_TIMEOUT_MS = 20_000;
  */
 export function viewerState(info: Viewer3DInfo | null, waitedMs: number): ViewerState {
   if (info?.running) return { kind: 'ready', url: info.url };
+  if (info !== null && !info.available) {
+    return { kind: 'error', message: 'This backend has no 3-D view (viser is not installed).' };
+  }
   if (waitedMs >= START_TIMEOUT_MS) {
     return { kind: 'error', message: 'The 3-D view did not start; the charts above are unaffected.' };
   }
