@@ -8,7 +8,9 @@ keeps the last ``window_s`` of
 
 * the raw signal, decimated for display by keeping the sample of largest
   magnitude in each bucket of ``raw_decimation`` (so peaks and the visible
-  amplitude survive, unlike plain down-sampling), and
+  amplitude survive, unlike plain down-sampling; 8 gives 125 samples a
+  second, about one per pixel of a 10 s chart: drawing more cost the
+  browser half a core), and
 * the envelope, down-sampled by ``envelope_decimation`` (it holds nothing
   above 6 Hz; by default at the raw signal's display rate, so both share
   one time axis and a chart draws them together).
@@ -87,14 +89,19 @@ class EmgRelay:
     (3, 1, 20)
     """
 
+    #: Blocks the ring channel holds between two polls (1.3 s at 20 ms blocks).
+    RING_BLOCKS = 64
+    #: Poll interval of the relay's thread: half an EMG block.
+    POLL_S = 0.01
+
     def __init__(
         self,
         channels=CHANNEL_NAMES,
         *,
         fs_hz: float = 1000.0,
         window_s: float = 10.0,
-        raw_decimation: int = 4,
-        envelope_decimation: int = 4,
+        raw_decimation: int = 8,
+        envelope_decimation: int = 8,
         config: EmgPipelineConfig | None = None,
     ):
         if raw_decimation < 1 or envelope_decimation < 1:
@@ -119,20 +126,50 @@ class EmgRelay:
         self._carry_env = np.zeros((n, 0))
         self._lock = threading.Lock()
         self._subscriber = None
+        self._thread: threading.Thread | None = None
+        self._stopping = threading.Event()
 
     # -- I/O ----------------------------------------------------------------------
     def start(self, zenoh_session, key: str) -> None:
-        """Subscribe to the device's EMG key on ``zenoh_session``."""
-        self._subscriber = zenoh_session.declare_subscriber(key, lambda sample: self.ingest(sample.payload.to_bytes()))
+        """Subscribe to the device's EMG key on ``zenoh_session`` and process in a thread of its own.
+
+        Not in a Zenoh callback: the web process is the Zenoh router, and a
+        callback waiting for the GIL (busy with JSON and HTTP) holds up the
+        Zenoh thread that also routes the session's state and command frames;
+        at a 30 ms device watchdog that stalls sessions. A ring channel keeps
+        Zenoh's threads free (the last ``RING_BLOCKS`` blocks wait there).
+        """
+        import zenoh
+
+        self._subscriber = zenoh_session.declare_subscriber(key, zenoh.handlers.RingChannel(self.RING_BLOCKS))
+        self._stopping.clear()
+        self._thread = threading.Thread(target=self._pump, name="emg-relay", daemon=True)
+        self._thread.start()
+
+    def _pump(self) -> None:
+        sub = self._subscriber
+        while sub is not None and not self._stopping.is_set():
+            try:
+                sample = sub.try_recv()
+            except Exception:  # undeclared (stopped) or the session closed
+                return
+            if sample is None:
+                self._stopping.wait(self.POLL_S)
+                continue
+            self.ingest(sample.payload.to_bytes())
 
     def stop(self) -> None:
         """Stop listening (the rings stay readable)."""
+        self._stopping.set()
         sub, self._subscriber = self._subscriber, None
         if sub is not None:
             try:
                 sub.undeclare()
             except Exception:  # the Zenoh session may already be closed at shutdown
                 pass
+        if self._thread is not None:
+            self._thread.join(timeout=1.0)
+            self._thread = None
 
     # -- processing -----------------------------------------------------------------
     def ingest(self, payload: bytes) -> None:

@@ -71,13 +71,13 @@ def test_knee_session_live_with_emg_then_review(backend, start_device, page, tmp
     _wait_samples(page, "live-chart-knee", 50)
     for chart in ("live-chart-torque", "live-chart-gains", "live-chart-frequency"):
         expect(page.get_by_test_id(chart)).to_be_visible()
-    _wait_samples(page, "live-emg-rectus_femoris", 200)
+    _wait_samples(page, "live-emg-rectus_femoris", 100)
     knee_before = _samples(page, "live-chart-knee")
     emg_before = {ch: _samples(page, f"live-emg-{ch}") for ch in ("rectus_femoris", "vastus_medialis", "vastus_lateralis")}
     page.wait_for_timeout(2500)
     assert _samples(page, "live-chart-knee") > knee_before + 100  # 125 samples a second for a viewer
     for ch, before in emg_before.items():
-        assert _samples(page, f"live-emg-{ch}") > before + 300, ch  # 250 displayed samples a second
+        assert _samples(page, f"live-emg-{ch}") > before + 150, ch  # 125 displayed samples a second
     expect(page.get_by_test_id("emg-gaps")).to_have_text("no gaps")
     # the fuzzy schedule's band, once the frequency estimate has settled (the patient swings at 3.8 rad/s)
     expect(page.get_by_test_id("assist-bands")).to_be_visible()
@@ -103,6 +103,10 @@ def test_knee_session_live_with_emg_then_review(backend, start_device, page, tmp
         "document.querySelector('[data-testid=\"review-emg-vastus_medialis\"]')?.dataset.points > 100", timeout=30_000
     )
     expect(page.get_by_test_id("emg-review-gaps")).to_have_text("No gaps.")
+    page.get_by_test_id("emg-summary").scroll_into_view_if_needed()
+    shot = tmp_path / "knee-review.png"
+    page.screenshot(path=str(shot), full_page=True)
+    _keep(shot)
 
 
 def test_design_page_draws_bode_plots_and_the_bands(backend, page, tmp_path):

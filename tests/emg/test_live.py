@@ -68,3 +68,28 @@ def test_for_device_reads_the_announced_channels_and_rate():
     info = {"emg": {"channels": ["a", "b"], "sample_rate_hz": 2000.0, "unit": "V"}}
     relay = EmgRelay.for_device(info)
     assert relay.channels == ("a", "b") and relay.fs_hz == 2000.0
+
+
+def test_the_relay_listens_on_zenoh_without_a_callback():
+    import time
+
+    import zenoh
+
+    from hardware.zenoh_config import make_config
+
+    session = zenoh.open(make_config(mode="peer", connect=[]))
+    try:
+        relay = EmgRelay()
+        relay.start(session, "t/emg")
+        for seq, b in enumerate(_blocks(10), start=1):
+            session.put("t/emg", encode(EmgFrame(seq, 0, 1000.0, b)))
+        deadline = time.monotonic() + 5.0
+        while relay.frames < 10 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        relay.stop()
+        assert relay.frames == 10 and relay.gaps == 0
+        session.put("t/emg", encode(EmgFrame(11, 0, 1000.0, _blocks(1)[0])))
+        time.sleep(0.1)
+        assert relay.frames == 10  # stopped
+    finally:
+        session.close()

@@ -166,8 +166,13 @@ export const api = {
     request<SessionRead[]>('/api/sessions', { signal, background }),
   getSession: (id: string, signal?: AbortSignal) =>
     request<SessionRead>(`/api/sessions/${encodeURIComponent(id)}`, { signal }),
+  /** Starting takes a while (device query, the knee's design, the worker and recorder processes; the server waits up to 15 s). */
   createSession: (body: SessionCreate) =>
-    request<SessionRead>('/api/sessions', { method: 'POST', body: withPatientFromUrl(body, window.location.search) }),
+    request<SessionRead>('/api/sessions', {
+      method: 'POST',
+      body: withPatientFromUrl(body, window.location.search),
+      timeoutMs: 25_000,
+    }),
   stopSession: (id: string) =>
     request<SessionRead>(`/api/sessions/${encodeURIComponent(id)}/stop`, { method: 'POST' }),
   estopSession: (id: string) =>

@@ -5,6 +5,7 @@ import type { Columns } from '../lib/channelBuffer';
 import { channelInfo, type ChartSpec } from '../lib/channels';
 
 const HEIGHT = 250;
+const MIN_FRAME_MS = 50;
 const AXIS_FONT = '15px system-ui, sans-serif';
 const LABEL_FONT = '700 15px system-ui, sans-serif';
 /** Series colours; the dash pattern tells lines apart too. */
@@ -64,8 +65,8 @@ function makeOptions(spec: ChartSpec, width: number, windowS: number): uPlot.Opt
 }
 
 /**
- * One live chart of a {@link ChartSpec}: redraws on animation frames only when
- * the source changed; stops drawing while `frozen`. `data-samples` counts
+ * One live chart of a {@link ChartSpec}: redraws on animation frames (at most
+ * 20 a second) only when the source changed; stops drawing while `frozen`. `data-samples` counts
  * the samples received.
  */
 export function GroupChart({ spec, source, frozen }: { spec: ChartSpec; source: ChartSource; frozen: boolean }) {
@@ -108,8 +109,14 @@ export function GroupChart({ spec, source, frozen }: { spec: ChartSpec; source: 
         el.dataset.samples = String(source.total);
       }
     };
-    const tick = () => {
-      draw();
+    let last = 0;
+    const tick = (now: number) => {
+      // A few charts on one page: 20 redraws a second are smooth enough for a 10 s
+      // window and leave the CPU to the machine's control loops.
+      if (now - last >= MIN_FRAME_MS) {
+        last = now;
+        draw();
+      }
       raf = requestAnimationFrame(tick);
     };
     if (frozen) draw();

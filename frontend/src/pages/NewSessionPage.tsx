@@ -225,7 +225,13 @@ export function NewSessionPage() {
               </div>
             </fieldset>
 
-            {isKnee ? (
+            {/* Nothing device-specific until the device's kind is known: the pneumatic
+                part would start a stability map for nothing (and it is heavy). */}
+            {devices === null && devicesError === null ? (
+              <p className="muted" data-testid="settings-loading">
+                Loading the devices…
+              </p>
+            ) : isKnee ? (
               <KneeSettingsFields mode={values.mode} values={kneeValues} errors={kneeErrors} onChange={setKnee} />
             ) : (
               <>

@@ -7,9 +7,9 @@ import { StatusBadge } from '../StatusBadge';
 const HEIGHT = 200;
 const AXIS_FONT = '14px system-ui, sans-serif';
 const LABEL_FONT = '700 14px system-ui, sans-serif';
-// EMG charts redraw at most this often: three charts of 2500 points at 60 fps
-// would cost the page more than the signal shows.
-const REDRAW_MS = 100;
+// EMG charts redraw at most this often: three charts of 1250 points each at
+// animation-frame rate would cost the page more than the signal shows.
+const REDRAW_MS = 200;
 
 function options(width: number, windowS: number): uPlot.Options {
   const axis = { font: AXIS_FONT, labelFont: LABEL_FONT, stroke: '#0b1220', labelSize: 24 };
@@ -94,7 +94,7 @@ export function EmgLiveCharts({ emg, channels, frozen }: { emg: LiveEmg; channel
   return (
     <div data-testid="live-emg">
       <p className="chart-note">
-        Raw signal (grey, largest sample per 4 ms) and linear envelope (red: band-pass 20–450 Hz, 50 Hz notch, full-wave
+        Raw signal (grey, largest sample per 8 ms) and linear envelope (red: band-pass 20–450 Hz, 50 Hz notch, full-wave
         rectification, 6 Hz low-pass), computed on the server as the blocks arrive.{' '}
         <span data-testid="emg-counters">
           Blocks {c.frames} ·{' '}
