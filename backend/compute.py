@@ -12,13 +12,18 @@ pickled by reference) and take and return plain, picklable values.
 from __future__ import annotations
 
 import asyncio
-import multiprocessing
+import logging
 import os
+import threading
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Callable
 
+from backend import processes
+
 __all__ = ["ComputePool", "ComputeUnavailable", "JobError", "run_for_request"]
+
+log = logging.getLogger(__name__)
 
 
 class ComputeUnavailable(RuntimeError):
@@ -28,6 +33,15 @@ class ComputeUnavailable(RuntimeError):
 class JobError(Exception):
     """An HTTP error a job raises in its worker: ``JobError(status, message)``
     (plain ``args``, so it survives the trip back through pickle)."""
+
+
+def _lower_priority() -> None:
+    # Analyses wait for a free core; the web process, the session loops and the
+    # device nodes do not wait for them.
+    try:
+        os.nice(5)
+    except OSError:
+        pass
 
 
 def _warm() -> int:
@@ -54,21 +68,36 @@ class ComputePool:
         if workers < 1:
             raise ValueError("workers must be at least 1")
         self.workers = workers
-        # forkserver, not fork: the web process has Zenoh and database threads
-        # that a forked child would inherit in an undefined state.
-        self._context = multiprocessing.get_context("forkserver")
+        # The fork server (backend.processes): never fork the threaded web process.
+        self._context = processes.context()
         self._executor: ProcessPoolExecutor | None = None
+        self._lock = threading.Lock()
 
     def _pool(self) -> ProcessPoolExecutor:
+        with self._lock:  # the warm-up thread and a first request may race here
+            return self._pool_locked()
+
+    def _pool_locked(self) -> ProcessPoolExecutor:
         if self._executor is None:
-            self._executor = ProcessPoolExecutor(max_workers=self.workers, mp_context=self._context)
+            self._executor = ProcessPoolExecutor(
+                max_workers=self.workers, mp_context=self._context, initializer=_lower_priority
+            )
         return self._executor
 
     def start(self) -> None:
-        """Start the workers and import the analysis modules in them (non-blocking)."""
-        pool = self._pool()
-        for _ in range(self.workers):
-            pool.submit(_warm)
+        """Start the workers and import the analysis modules in them, in the
+        background: the first child waits for the fork server's imports, which
+        must not hold up the web server's start."""
+
+        def warm() -> None:
+            try:
+                pool = self._pool()
+                for _ in range(self.workers):
+                    pool.submit(_warm)
+            except Exception:  # shut down meanwhile: the first job starts it again
+                log.debug("compute pool warm-up skipped", exc_info=True)
+
+        threading.Thread(target=warm, name="compute-warm-up", daemon=True).start()
 
     async def run(self, fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
         """Run ``fn(*args, **kwargs)`` in a worker and return its result.

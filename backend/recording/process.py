@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import json
 import logging
-import multiprocessing
 import threading
 import time
 import zlib
@@ -20,6 +19,7 @@ from multiprocessing.connection import Connection
 
 import zenoh
 
+from backend import processes
 from backend.recording.writer import RecorderThread, SessionRecorder
 from hardware.protocol import keys
 from hardware.protocol.frames import CommandFrame, EmgFrame, FrameDecodeError, StateFrame, decode
@@ -117,7 +117,7 @@ class RecorderProcess:
 
     def start(self) -> None:
         """Start it and wait until it listens (so the session's first frames are kept)."""
-        ctx = multiprocessing.get_context("spawn")
+        ctx = processes.context()  # a fork server's child: no re-import of numpy and Zenoh
         self._conn, child = ctx.Pipe()
         self._process = ctx.Process(target=_recorder_main, args=(self._spec, child), name="session-recorder", daemon=True)
         self._process.start()

@@ -24,8 +24,9 @@ from backend.session.law import LawFault
 __all__ = ["CableLawSpec", "CableLaw", "cable_law_spec", "ROM_MARGIN_RAD"]
 
 #: A joint may pass the patient's range of motion by this much before the session
-#: faults (tracking error of a resisted motion; about 3 deg).
-ROM_MARGIN_RAD = 0.05
+#: faults: a resisted motion's tracking error (the knee overshoots full extension
+#: by a few degrees at the end of each resisted cycle); about 6 deg.
+ROM_MARGIN_RAD = 0.1
 _JOINTS = ("hip", "knee")
 
 

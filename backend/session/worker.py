@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import gc
 import logging
-import multiprocessing
 import threading
 import time
 from dataclasses import dataclass
@@ -30,6 +29,7 @@ from multiprocessing.connection import Connection
 
 import zenoh
 
+from backend import processes
 from backend.recording.process import RecorderProcess
 from backend.session.law import LawSpec
 from backend.session.runner import SessionRunner, SessionState
@@ -174,7 +174,7 @@ class SessionProcess:
             zenoh_connect=spec.zenoh_connect,
         )
         self.recorder.start()
-        ctx = multiprocessing.get_context("spawn")  # no fork of a threaded server
+        ctx = processes.context()  # never a fork of the threaded server; fast (backend.processes)
         self._conn, child = ctx.Pipe()
         self._telemetry_sub = self.zenoh.declare_subscriber(
             keys.session_key(self.spec.site, self.spec.session_id, "telemetry"), self._on_telemetry
