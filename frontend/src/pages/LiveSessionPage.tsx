@@ -11,6 +11,7 @@ import { EmgLiveCharts } from '../components/knee/EmgLiveCharts';
 import { LiveChart } from '../components/LiveChart';
 import { PatientLink } from '../components/records/PatientLink';
 import { LiveGainsCard } from '../components/stability/LiveGainsCard';
+import { Leg3DView } from '../components/cable/Leg3DView';
 import { SessionStateBadge, StatusBadge, type Tone } from '../components/StatusBadge';
 import { RollingChannelBuffer } from '../lib/channelBuffer';
 import { chartsFor } from '../lib/channels';
@@ -335,6 +336,7 @@ export function LiveSessionPage() {
           <EmgLiveCharts emg={emg} channels={emgChannels} frozen={frozen} />
         </Card>
       )}
+      {kind === 'cable' && session && <Leg3DView sessionId={session.id} />}
       {session && running && mayStop && kind === 'pneumatic' && session.gains && (
         <LiveGainsCard key={session.id} session={session as SessionRead & { gains: Gains }} onApplied={acceptSession} />
       )}
