@@ -54,10 +54,11 @@ class DesignRequest(BaseModel):
 
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
-    I_h_kg_m2: float = Field(default=3.38, gt=0, le=1e3, description="limb inertia about the knee [kg m^2]")
+    # Lower bounds well below any limb (they keep the design's numbers finite).
+    I_h_kg_m2: float = Field(default=3.38, ge=1e-4, le=1e3, description="limb inertia about the knee [kg m^2]")
     B_h_N_m_s_per_rad: float = Field(default=3.5, ge=0, le=1e4, description="limb damping [N m s/rad]")
-    K_h_N_m_per_rad: float = Field(default=54.7, gt=0, le=1e5, description="limb stiffness [N m/rad]")
-    K_s_N_m_per_rad: float = Field(default=1905.0, gt=0, le=1e7, description="SEA stiffness at the knee [N m/rad]")
+    K_h_N_m_per_rad: float = Field(default=54.7, ge=1e-3, le=1e5, description="limb stiffness [N m/rad]")
+    K_s_N_m_per_rad: float = Field(default=1905.0, ge=1e-3, le=1e7, description="SEA stiffness at the knee [N m/rad]")
     B_s_N_m_s_per_rad: float = Field(default=9.47, ge=0, le=1e5, description="SEA damping at the knee [N m s/rad]")
     w_f_rad_s: float = Field(default=10.0, gt=0, le=100.0, description="top of the design range [rad/s]")
     delta: float = Field(default=0.3, ge=0, lt=0.5, description="comfort bound on the relative phase lag")
@@ -134,7 +135,10 @@ def design_job(req: DesignRequest) -> str:
         "beta_s": _floats(b_sched),
     }
     out["natural_frequency_rad_s"] = params.natural_frequency_rad_s
-    return json.dumps(out, allow_nan=False)
+    try:
+        return json.dumps(out, allow_nan=False)
+    except ValueError:  # an extreme but valid input can overflow the design's numbers
+        raise _JobError(422, "the design is not finite for these parameters; check the limb and SEA values") from None
 
 
 async def _run(request: Request, job, req) -> Any:

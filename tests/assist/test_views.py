@@ -73,6 +73,9 @@ def test_infeasible_and_invalid_input_is_422_with_the_message(client):
     assert r.status_code == 422
     r = client.post("/api/assist/design", json={"w_f_rad_s": 10, "surprise": 1})
     assert r.status_code == 422
+    # found by the schema fuzz: a denormal limb stiffness is a 422, not a 500
+    r = client.post("/api/assist/design", json={"K_h_N_m_per_rad": 5e-324, "K_s_N_m_per_rad": 9614146.4})
+    assert r.status_code == 422
 
 
 def test_needs_a_login(client):
