@@ -7,6 +7,9 @@ import { Alert, Card } from '../components/Card';
 import { SelectField, TextField } from '../components/Field';
 import { KneeSettingsFields } from '../components/knee/KneeSettingsFields';
 import { StabilityPanel } from '../components/stability/StabilityPanel';
+import { identifications } from '../api/identification';
+import type { LegImpedance } from '../api/stability';
+import { latestIdentifiedLeg } from '../lib/identifiedLeg';
 import { clampToRobust, roundInside, strokeRange } from '../components/stability/stabilityMath';
 import type { StabilityMap } from '../api/stability';
 import {
@@ -60,6 +63,22 @@ export function NewSessionPage() {
   // The knee exoskeleton's settings (kept while switching modes or devices).
   const [kneeValues, setKneeValues] = useState<KneeFormValues>(DEFAULT_KNEE_FORM);
   const [kneeErrors, setKneeErrors] = useState<KneeFormErrors>({});
+
+  // The patient's latest identified leg: the map's robust region covers it within
+  // ±2 standard errors, as the backend's check at start does.
+  const patientParam = params.get('patient');
+  const [identifiedLeg, setIdentifiedLeg] = useState<{ leg: LegImpedance; std: LegImpedance } | null>(null);
+  useEffect(() => {
+    setIdentifiedLeg(null);
+    const id = Number(patientParam);
+    if (!patientParam || !Number.isInteger(id) || id <= 0) return;
+    const ctrl = new AbortController();
+    identifications
+      .list(id, ctrl.signal)
+      .then((list) => setIdentifiedLeg(latestIdentifiedLeg(list)))
+      .catch(() => undefined); // no history (or no access): the rig profile's leg
+    return () => ctrl.abort();
+  }, [patientParam]);
 
   // One load is enough here; the Devices page is the live view.
   useEffect(() => {
@@ -276,7 +295,16 @@ export function NewSessionPage() {
                   {clampNote}
                 </p>
               )}
-              <StabilityPanel K={K} C={C} M={M} stroke={stroke} onChange={onMapChange} onMap={onMap} />
+              <StabilityPanel
+                K={K}
+                C={C}
+                M={M}
+                stroke={stroke}
+                leg={identifiedLeg?.leg ?? null}
+                legStd={identifiedLeg?.std ?? null}
+                onChange={onMapChange}
+                onMap={onMap}
+              />
             </fieldset>
 
             <fieldset>
