@@ -15,6 +15,7 @@ import asyncio
 import logging
 import os
 import threading
+import time
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Callable
@@ -35,13 +36,41 @@ class JobError(Exception):
     (plain ``args``, so it survives the trip back through pickle)."""
 
 
-def _lower_priority() -> None:
+def _alive(pid: int) -> bool:
+    """Is process ``pid`` running (a zombie, exited but not yet reaped, is not)?"""
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as fh:
+            return fh.read().rsplit(b")", 1)[1].split()[0] != b"Z"
+    except FileNotFoundError:
+        return False
+    except OSError:  # no /proc: ask the kernel instead
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return False
+        except PermissionError:
+            pass
+        return True
+
+
+def _init_worker(parent_pid: int) -> None:
     # Analyses wait for a free core; the web process, the session loops and the
     # device nodes do not wait for them.
     try:
         os.nice(5)
     except OSError:
         pass
+
+    # A worker's parent is the fork server, not the web process: nothing tells it
+    # when the web process is gone (killed, or exited before the pool's shutdown
+    # reached it), so it watches for itself rather than linger with its memory.
+    def watch() -> None:
+        while True:
+            time.sleep(1.0)
+            if not _alive(parent_pid):
+                os._exit(0)
+
+    threading.Thread(target=watch, name="parent-watch", daemon=True).start()
 
 
 def _warm() -> int:
@@ -80,7 +109,7 @@ class ComputePool:
     def _pool_locked(self) -> ProcessPoolExecutor:
         if self._executor is None:
             self._executor = ProcessPoolExecutor(
-                max_workers=self.workers, mp_context=self._context, initializer=_lower_priority
+                max_workers=self.workers, mp_context=self._context, initializer=_init_worker, initargs=(os.getpid(),)
             )
         return self._executor
 
@@ -121,10 +150,15 @@ class ComputePool:
             raise ComputeUnavailable("a computation worker died; try again") from exc
 
     def close(self) -> None:
-        """Stop the workers (pending jobs are cancelled)."""
-        if self._executor is not None:
-            self._executor.shutdown(wait=False, cancel_futures=True)
-            self._executor = None
+        """Stop the workers now (pending jobs are cancelled, a running one is killed)."""
+        with self._lock:
+            executor, self._executor = self._executor, None
+        if executor is not None:
+            # The executor's own shutdown only asks; the web process may exit first.
+            processes_ = list(getattr(executor, "_processes", {}).values())
+            executor.shutdown(wait=False, cancel_futures=True)
+            for process in processes_:
+                process.terminate()
 
 
 async def run_for_request(request, fn: Callable[..., Any], *args: Any) -> Any:

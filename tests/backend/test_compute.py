@@ -53,3 +53,49 @@ def test_closed_pool_restarts_on_demand():
     p.close()
     with pytest.raises(ValueError):
         ComputePool(workers=0)
+
+
+def test_close_ends_the_worker_processes():
+    p = ComputePool(workers=1)
+    pid, _ = asyncio.run(p.run(_pid_and_square, 1.0))
+    p.close()
+    deadline = __import__("time").monotonic() + 5.0
+    while __import__("time").monotonic() < deadline:
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return
+        __import__("time").sleep(0.05)
+    raise AssertionError(f"compute worker {pid} still alive after close()")
+
+
+def test_a_worker_whose_web_process_is_gone_exits_by_itself(tmp_path):
+    """The worker's parent is the fork server: it must notice its web process died."""
+    import subprocess
+    import sys
+    import time
+
+    script = tmp_path / "parent.py"
+    script.write_text(
+        "import asyncio, os\n"
+        "from backend.compute import ComputePool\n"
+        "from tests.backend.test_compute import _pid_and_square\n"
+        "if __name__ == '__main__':\n"
+        "    pool = ComputePool(workers=1)\n"
+        "    print(asyncio.run(pool.run(_pid_and_square, 2.0))[0], flush=True)\n"
+        "    os._exit(0)  # no shutdown at all, as if killed\n"
+    )
+    env = dict(os.environ, PYTHONPATH=os.getcwd())
+    out_path = tmp_path / "out.txt"
+    with open(out_path, "w") as out:  # a file, not a pipe: the orphans must not hold up the test
+        done = subprocess.run([sys.executable, str(script)], stdout=out, stderr=subprocess.STDOUT, timeout=60, env=env)
+    assert done.returncode == 0, out_path.read_text()
+    worker = int(out_path.read_text().strip().splitlines()[-1])
+    deadline = time.monotonic() + 10.0
+    while time.monotonic() < deadline:
+        try:
+            os.kill(worker, 0)
+        except ProcessLookupError:
+            return
+        time.sleep(0.1)
+    raise AssertionError(f"orphaned compute worker {worker} still alive")
