@@ -7,11 +7,15 @@ from __future__ import annotations
 import os
 import re
 import shutil
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import pytest
 
 from tests.browser.test_live_session import CHROMIUM, CHROMIUM_ARGS, _log_in
+from tests.conftest import ROOT
 
 playwright = pytest.importorskip("playwright.sync_api")
 expect = playwright.expect
@@ -31,6 +35,32 @@ def page():
         browser.close()
 
 
+@pytest.fixture
+def exo_device(backend):
+    """The simulated exoskeleton ``exo-1`` as a device node in a process of its own.
+
+    Not the in-process ``start_device`` fixture: a device node in the test's
+    process shares the GIL with Playwright's client, whose event dispatch
+    while a page loads held the node's thread past its 30 ms watchdog in most
+    runs (the session faulted within 0.1-0.5 s of the page opening; with the
+    node in its own process, or without a page, it never did).
+    """
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "backend.cli", "device", "--kind", "knee_exo", "--id", "exo-1", "--site", backend.site,
+         "--connect", backend.zenoh_endpoint, "--patient", "swing:3.8:0.5"],
+        cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT,
+    )
+    try:
+        backend.wait_device("exo-1", timeout_s=30.0)
+        yield proc
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+
+
 def _samples(page, test_id: str) -> int:
     return int(page.get_by_test_id(test_id).get_attribute("data-samples") or 0)
 
@@ -46,8 +76,7 @@ def _keep(shot: Path) -> None:
         shutil.copy(shot, Path(os.environ["REHAB_SCREENSHOT_DIR"]) / shot.name)
 
 
-def test_knee_session_live_with_emg_then_review(backend, start_device, page, tmp_path):
-    start_device("exo-1", kind="knee_exo", patient="swing:3.8:0.5")
+def test_knee_session_live_with_emg_then_review(backend, exo_device, page, tmp_path):
     _log_in(page, backend)
     page.goto(backend.url + f"/session/new?patient={backend.patient_id}&device=exo-1")
     # a knee exoskeleton: its own settings instead of the pneumatic gains
@@ -103,9 +132,26 @@ def test_knee_session_live_with_emg_then_review(backend, start_device, page, tmp
         "document.querySelector('[data-testid=\"review-emg-vastus_medialis\"]')?.dataset.points > 100", timeout=30_000
     )
     expect(page.get_by_test_id("emg-review-gaps")).to_have_text("No gaps.")
-    page.get_by_test_id("emg-summary").scroll_into_view_if_needed()
+
+    # an unassisted session of the same patient (alpha = 1, beta = 0: the exoskeleton follows),
+    # then Table 3's comparison on the first one's review
+    r = backend.client.post("/api/sessions", json={"patient_id": backend.patient_id, "device_id": "exo-1",
+                                                   "mode": "active-resistive", "assist": {"alpha": 1.0, "beta_s": 0.0}})
+    assert r.status_code == 201, r.text
+    time.sleep(4.0)
+    assert backend.client.post(f"/api/sessions/{r.json()['id']}/stop").json()["state"] == "stopped"
+    page.reload()
+    choose = page.get_by_test_id("emg-compare-with")
+    expect(choose.locator("option")).to_have_count(2, timeout=10_000)
+    choose.select_option(index=1)
+    table = page.get_by_test_id("emg-compare-table")
+    expect(table).to_be_visible(timeout=30_000)
+    expect(table.locator("tbody tr")).to_have_count(15)  # 3 muscles x (max, min, RMS, peak and mean envelope)
+    expect(table).to_contain_text("vastus lateralis")
+    expect(table.locator("tbody tr").nth(2).locator("td").nth(3)).to_have_text(re.compile(r"^−?\d+\.\d %$"))
+    page.evaluate("document.querySelector('[data-testid=emg-compare-table]').scrollIntoView({block: 'end'})")
     shot = tmp_path / "knee-review.png"
-    page.screenshot(path=str(shot), full_page=True)
+    page.screenshot(path=str(shot))
     _keep(shot)
 
 

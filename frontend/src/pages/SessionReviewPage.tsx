@@ -347,6 +347,8 @@ export function SessionReviewPage() {
               />
             )}
           </div>
+          {/* The knee exoskeleton's evidence first: muscle activity with and without help. */}
+          {s?.device_kind === 'knee_exo' && <EmgReview session={s} />}
           <Card
             title={
               <>
@@ -401,7 +403,6 @@ export function SessionReviewPage() {
             </div>
           </Card>
           <ChannelStatsCard summary={summary.data} channels={channels} />
-          {s?.device_kind === 'knee_exo' && <EmgReview session={s} />}
         </>
       )}
       {!summary.data && !summary.error && <p className="muted">Loading the recording…</p>}

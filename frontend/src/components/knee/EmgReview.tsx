@@ -143,7 +143,11 @@ function CompareTable({ result }: { result: EmgCompare }) {
         <tbody>
           {rows.map((r, i) => (
             <tr key={`${r.channel}-${r.metric}`} className={i % 5 === 0 ? 'row-group-start' : undefined}>
-              <th scope="row">{i % 5 === 0 ? r.channel : ''}</th>
+              {i % 5 === 0 && (
+                <th scope="rowgroup" rowSpan={5}>
+                  {r.channel}
+                </th>
+              )}
               <td>{r.metric}</td>
               <td className="num">{r.unassisted}</td>
               <td className="num">{r.assisted}</td>

@@ -38,8 +38,11 @@ function edgesPlugin(edgesRef: { current: { w: number; label: string }[] }): uPl
           ctx.moveTo(x, top);
           ctx.lineTo(x, top + height);
           ctx.stroke();
-          // Neighbouring edges can be close (the normal band is narrow): labels on alternate rows.
-          ctx.fillText(e.label, x + 4 * dpr, top + (4 + 16 * (i % 2)) * dpr);
+          // Neighbouring edges can be close (the normal band is narrow): the first label
+          // left of its line, the next right of its own, on alternate rows.
+          const left = i % 2 === 0;
+          ctx.textAlign = left ? 'right' : 'left';
+          ctx.fillText(e.label, x + (left ? -4 : 4) * dpr, top + (4 + 16 * (i % 2)) * dpr);
         });
         ctx.restore();
       },
