@@ -204,6 +204,38 @@ def start_device(request):
         node.stop()
 
 
+@pytest.fixture
+def device_process(request):
+    """Start device nodes as processes of their own (``rehab device``), attached to
+    the test's backend's router.
+
+    For the browser tests: a node in the test's process shares the GIL with
+    Playwright's client, whose event dispatch while a page loads held the node's
+    loop thread past its watchdog (3 periods) in most runs on a busy machine.
+    """
+    backend = request.getfixturevalue("unguarded_backend" if "unguarded_backend" in request.fixturenames else "backend")
+    procs: list[subprocess.Popen] = []
+
+    def start(device_id: str = "rig-1", *, kind: str = "pneumatic", patient: str = "none") -> subprocess.Popen:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "backend.cli", "device", "--kind", kind, "--id", device_id, "--site", backend.site,
+             "--connect", backend.zenoh_endpoint, "--patient", patient],
+            cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT,
+        )
+        procs.append(proc)
+        backend.wait_device(device_id, timeout_s=30.0)
+        return proc
+
+    yield start
+    for proc in procs:
+        proc.terminate()
+    for proc in procs:
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+
+
 @pytest.fixture(scope="session")
 def postgres_server():
     from tests.pg import PostgresServer

@@ -34,9 +34,9 @@ def _log_in(page, url, username):
     expect(page.get_by_test_id("user-menu")).to_be_visible(timeout=10_000)
 
 
-def test_therapist_runs_and_reviews_a_session_and_a_viewer_cannot_start_one(backend, start_device, browser_page, tmp_path):
+def test_therapist_runs_and_reviews_a_session_and_a_viewer_cannot_start_one(backend, device_process, browser_page, tmp_path):
     page = browser_page
-    start_device()
+    device_process()  # its own process: an in-process node shares the GIL with Playwright
     _log_in(page, backend.url, "therapist")
 
     # a new patient

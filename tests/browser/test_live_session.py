@@ -40,8 +40,8 @@ def _log_in(page, backend) -> None:
     )
 
 
-def test_watch_and_estop_a_session(backend, start_device, page, tmp_path):
-    start_device()
+def test_watch_and_estop_a_session(backend, device_process, page, tmp_path):
+    device_process()  # its own process: an in-process node shares the GIL with Playwright
     _log_in(page, backend)
     r = backend.client.post(
         "/api/sessions",
