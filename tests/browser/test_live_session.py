@@ -61,6 +61,9 @@ def test_watch_and_estop_a_session(backend, device_process, page, tmp_path):
     page.wait_for_function(
         "document.querySelector('[data-testid=live-chart]')?.dataset.samples > 50", timeout=10_000
     )
+    # The therapist's Gains card (issue 5) loads its stability map meanwhile; the
+    # map is computed off the web process, so the chart keeps growing.
+    playwright.expect(page.get_by_test_id("live-gains-form")).to_be_visible(timeout=10_000)
     first = _samples(page)
     page.wait_for_timeout(1500)
     assert _samples(page) > first + 40  # about 62 samples a second at 16 ms
@@ -68,6 +71,16 @@ def test_watch_and_estop_a_session(backend, device_process, page, tmp_path):
     page.screenshot(path=str(shot))
     if os.environ.get("REHAB_SCREENSHOT_DIR"):  # refresh the screenshot committed under docs/
         shutil.copy(shot, Path(os.environ["REHAB_SCREENSHOT_DIR"]) / shot.name)
+
+    # Live gain changes go through the same check as the start: refused outside
+    # the robust region (with the nearest stable gains), applied inside it.
+    page.get_by_test_id("live-K_ad").fill("500")
+    page.get_by_test_id("btn-apply-gains").click()
+    playwright.expect(page.get_by_test_id("gains-error")).to_contain_text("Nearest stable gains", timeout=10_000)
+    page.get_by_test_id("live-K_ad").fill("12000")
+    page.get_by_test_id("btn-apply-gains").click()
+    playwright.expect(page.get_by_test_id("gains-applied")).to_be_visible(timeout=10_000)
+    playwright.expect(page.get_by_test_id("session-gains")).to_contain_text("12000", timeout=10_000)
 
     page.get_by_test_id("btn-estop").click()
     playwright.expect(state).to_have_text("estopped", timeout=5_000)
