@@ -30,33 +30,15 @@ import json
 import math
 import sys
 
+from backend.cli_args import CliError, parse_overrides
 from backend.resist.impedance import MODES
 from backend.resist.simulate import OVERRIDE_NAMES, TRACE_COLUMNS, SimulationSetup, simulate
 
 __all__ = ["add_arguments", "run", "main"]
 
 
-class CliError(ValueError):
-    """Bad input: reported on stderr with exit status 2."""
-
-
 def _overrides(items: list[str] | None) -> dict[str, float]:
-    out: dict[str, float] = {}
-    for item in items or []:
-        name, sep, value = item.partition("=")
-        name = name.strip()
-        if not sep:
-            raise CliError(f"--set expects NAME=VALUE, got {item!r}")
-        if name not in OVERRIDE_NAMES:
-            raise CliError(f"unknown parameter {name!r} in --set; known: {' '.join(OVERRIDE_NAMES)}")
-        try:
-            number = float(value)
-        except ValueError:
-            raise CliError(f"--set {name}: {value!r} is not a number") from None
-        if not math.isfinite(number):
-            raise CliError(f"--set {name}: value must be finite")
-        out[name] = number
-    return out
+    return parse_overrides(items, OVERRIDE_NAMES)
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:

@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from backend.cli_args import CliError, parse_overrides
 from backend.stability.enforcement import check_gains
 from backend.stability.regions import (
     OVERRIDE_FIELDS,
@@ -46,27 +47,8 @@ __all__ = ["add_arguments", "run", "main", "MAX_MAP_POINTS"]
 MAX_MAP_POINTS = 1_000_000
 
 
-class CliError(ValueError):
-    """Bad input: reported on stderr with exit status 2."""
-
-
 def _overrides(items: list[str] | None) -> dict[str, float]:
-    out: dict[str, float] = {}
-    for item in items or []:
-        name, sep, value = item.partition("=")
-        name = name.strip()
-        if not sep:
-            raise CliError(f"--set expects NAME=VALUE, got {item!r}")
-        if name not in OVERRIDE_FIELDS:
-            raise CliError(f"unknown parameter {name!r} in --set; known: {' '.join(OVERRIDE_FIELDS)}")
-        try:
-            number = float(value)
-        except ValueError:
-            raise CliError(f"--set {name}: {value!r} is not a number") from None
-        if not math.isfinite(number):
-            raise CliError(f"--set {name}: value must be finite")
-        out[name] = number
-    return out
+    return parse_overrides(items, OVERRIDE_FIELDS)
 
 
 def _range(text: str, option: str) -> tuple[float, float, int]:
