@@ -131,10 +131,16 @@ def test_a_worker_killed_mid_session_leaves_a_readable_recording_short_by_at_mos
     try:
         s = start_session(backend)
         time.sleep(3.0)
-        children = subprocess.run(["pgrep", "-P", str(backend.process.pid)], capture_output=True, text=True).stdout.split()
-        assert children, "no session worker process"
+        # The session's worker and recorder are the fork server's children, so
+        # grandchildren of the backend: kill every descendant.
+        descendants, parents = [], [str(backend.process.pid)]
+        while parents:
+            found = subprocess.run(["pgrep", "-P", ",".join(parents)], capture_output=True, text=True).stdout.split()
+            descendants += found
+            parents = found
+        assert len(descendants) >= 2, "no session worker process"
         killed_at = time.time_ns()
-        for pid in children:
+        for pid in descendants:
             os_kill(int(pid), signal.SIGKILL)
         time.sleep(1.0)
     finally:
