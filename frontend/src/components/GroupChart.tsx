@@ -1,5 +1,6 @@
 import { useEffect, useRef } from 'react';
 import uPlot from 'uplot';
+import { rollingWindow } from '../lib/rollingWindow';
 import 'uplot/dist/uPlot.min.css';
 import type { Columns } from '../lib/channelBuffer';
 import { channelInfo, type ChartSpec } from '../lib/channels';
@@ -25,11 +26,7 @@ function makeOptions(spec: ChartSpec, width: number, windowS: number): uPlot.Opt
     x: {
       time: false,
       // A fixed-width window: fills from the left, then scrolls with the newest sample.
-      range: (_u, min, max) => {
-        if (min == null || max == null) return [0, windowS];
-        const lo = Math.max(min, max - windowS);
-        return [lo, lo + windowS];
-      },
+      range: rollingWindow(windowS),
     },
     y: { auto: true },
   };

@@ -1,5 +1,6 @@
 import { useEffect, useRef } from 'react';
 import uPlot from 'uplot';
+import { rollingWindow } from '../lib/rollingWindow';
 import 'uplot/dist/uPlot.min.css';
 import type { RollingSampleBuffer } from '../lib/sampleBuffer';
 
@@ -24,11 +25,7 @@ function makeOptions(width: number, windowS: number): uPlot.Options {
       x: {
         time: false,
         // A fixed-width window: fills from the left, then scrolls with the newest sample.
-        range: (_u, min, max) => {
-          if (min == null || max == null) return [0, windowS];
-          const lo = Math.max(min, max - windowS);
-          return [lo, lo + windowS];
-        },
+        range: rollingWindow(windowS),
       },
       mm: { auto: true },
       N: { auto: true },

@@ -1,5 +1,6 @@
 import { useEffect, useRef } from 'react';
 import uPlot from 'uplot';
+import { rollingWindow } from '../../lib/rollingWindow';
 import 'uplot/dist/uPlot.min.css';
 import { muscleLabel, type LiveEmg } from '../../lib/emgLive';
 import { StatusBadge } from '../StatusBadge';
@@ -21,11 +22,7 @@ function options(width: number, windowS: number): uPlot.Options {
     scales: {
       x: {
         time: false,
-        range: (_u, min, max) => {
-          if (min == null || max == null) return [0, windowS];
-          const lo = Math.max(min, max - windowS);
-          return [lo, lo + windowS];
-        },
+        range: rollingWindow(windowS),
       },
       y: { auto: true },
     },
