@@ -28,6 +28,8 @@ ACTIONS = (
     "patient.timeline.read",
     "patient.identification.create",
     "patient.identification.read",
+    "patient.calibration.create",
+    "patient.calibration.read",
     "session.start",
     "session.stop",
     "session.estop",
