@@ -42,7 +42,10 @@ ACTIONS = (
 )
 
 
-_INSERT = insert(AuditEntry)
+# On the table, not the ORM entity, and without fetching the new id back: the
+# ORM's bulk-insert path and PostgreSQL's RETURNING were half of the cost of
+# the audit write, which every read of a record pays.
+_INSERT = insert(AuditEntry.__table__).inline()
 
 
 def record(
@@ -60,8 +63,9 @@ def record(
 ) -> None:
     """Append one entry (and commit, unless the caller commits it with its change).
 
-    A Core INSERT, not an ORM object: this runs on every read of a record, and the
-    unit of work's flush cost more than the statement itself."""
+    A Core INSERT on the session's connection, not an ORM object: this runs on
+    every read of a record, and the unit of work's flush cost more than the
+    statement itself."""
     if action not in ACTIONS:
         raise ValueError(f"unknown audit action {action!r}")
     values = dict(
@@ -76,6 +80,6 @@ def record(
         ip=ip[:64],
         outcome=outcome,
     )
-    db.execute(_INSERT, values)
+    db.connection().execute(_INSERT, values)
     if commit:
         db.commit()

@@ -8,7 +8,7 @@ import secrets
 from dataclasses import dataclass
 from datetime import timedelta
 
-from sqlalchemy import bindparam, func, or_, select
+from sqlalchemy import bindparam, func, or_, select, update
 from sqlalchemy.orm import Session
 
 from backend.auth.models import AuthSession, LoginFailure
@@ -73,10 +73,16 @@ def login(db: Session, *, username: str, password: str, ip: str, policy: AuthPol
     return user, token
 
 
-# Built once: it runs on every request.
+# Built once, columns rather than entities: it runs on every request, and the
+# ORM's loading of two entities cost more than the query.
+_SESSION_COLUMNS = ("id", "user_id", "created_at", "last_seen_at", "revoked_at")
+_USER_COLUMNS = ("id", "username", "display_name", "role", "active", "created_at")
 _LOOKUP = (
-    select(AuthSession, User).join(User, User.id == AuthSession.user_id).where(AuthSession.token_sha256 == bindparam("token_sha256"))
+    select(*(AuthSession.__table__.c[n] for n in _SESSION_COLUMNS), *(User.__table__.c[n] for n in _USER_COLUMNS))
+    .join_from(AuthSession.__table__, User.__table__, User.__table__.c.id == AuthSession.__table__.c.user_id)
+    .where(AuthSession.__table__.c.token_sha256 == bindparam("token_sha256"))
 )
+_TOUCH = update(AuthSession.__table__).where(AuthSession.__table__.c.id == bindparam("session_id")).values(last_seen_at=bindparam("now"))
 
 
 def lookup(db: Session, *, token: str, policy: AuthPolicy, activity: bool = True) -> tuple[User, AuthSession] | None:
@@ -84,12 +90,16 @@ def lookup(db: Session, *, token: str, policy: AuthPolicy, activity: bool = True
 
     ``activity=False`` (a page's background poll) checks the session without
     counting as use, so an open tab alone never keeps a login alive.
+
+    The user and session returned are snapshots, not attached to ``db`` (no
+    password hash): change them through their own queries (``db.merge``).
     """
-    # One query for both rows: this runs on every request.
-    row = db.execute(_LOOKUP, {"token_sha256": token_sha256(token)}).first()
+    row = db.connection().execute(_LOOKUP, {"token_sha256": token_sha256(token)}).first()
     if row is None:
         return None
-    auth, user = row
+    n = len(_SESSION_COLUMNS)
+    auth = AuthSession(**dict(zip(_SESSION_COLUMNS, row[:n])))
+    user = User(**dict(zip(_USER_COLUMNS, row[n:])))
     if auth.revoked_at is not None:
         return None
     now = utcnow()
@@ -101,11 +111,15 @@ def lookup(db: Session, *, token: str, policy: AuthPolicy, activity: bool = True
     if not user.active:
         return None
     if activity and idle_s > policy.touch_interval_s:
-        auth.last_seen_at = now
+        db.connection().execute(_TOUCH, {"session_id": auth.id, "now": now})
         db.commit()
+        auth.last_seen_at = now
     return user, auth
 
 
-def revoke(db: Session, *, auth: AuthSession) -> None:
-    auth.revoked_at = utcnow()
+def revoke(db: Session, *, session_id: int) -> None:
+    """End a login session now (logout): its token is refused from here on."""
+    db.connection().execute(
+        update(AuthSession.__table__).where(AuthSession.__table__.c.id == session_id).values(revoked_at=utcnow())
+    )
     db.commit()

@@ -52,7 +52,7 @@ def login_route(body: LoginRequest, request: Request, response: Response, db: Se
 def logout_route(request: Request, response: Response, db: Session = Depends(get_db)) -> Response:
     """Revoke the session server-side, so a copied cookie is worthless too."""
     user = request.state.user
-    revoke(db, auth=db.merge(request.state.auth_session))
+    revoke(db, session_id=request.state.auth_session.id)
     record(db, action="logout", actor=user, target_type="user", target_id=user.id, ip=client_ip(request))
     response.delete_cookie(COOKIE_NAME, path="/")
     response.status_code = 204
