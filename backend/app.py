@@ -23,11 +23,12 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 from backend.assist.views import router as assist_router
 from backend.assist.views import session_router as assist_session_router
 from backend.audit.views import router as audit_router
-from backend.auth.service import AuthPolicy
+from backend.auth.service import AuthPolicy, SessionCache
 from backend.auth.views import router as auth_router
 from backend.compute import ComputePool
 from backend.identification.service import mark_interrupted
 from backend.identification.views import router as identification_router
+from backend.calibration.views import router as calibration_router
 from backend.config import Settings
 from backend.database.core import Database, upgrade
 from backend.patient.views import router as patient_router
@@ -90,6 +91,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.state.auth_policy = AuthPolicy(
             inactivity_timeout_s=settings.inactivity_timeout_s, absolute_lifetime_s=settings.absolute_lifetime_s
         )
+        app.state.auth_cache = SessionCache()
         app.state.zenoh = session
         app.state.devices = devices
         app.state.sessions = sessions
@@ -121,6 +123,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     for router in (assist_router, assist_session_router, emg_router, emg_compare_router):
         app.include_router(router)
     app.include_router(identification_router)
+    app.include_router(calibration_router)
     app.include_router(viewer3d_router)
 
     app.add_middleware(AccessLog)

@@ -20,8 +20,9 @@ from backend.resist.controller import CableController, ControllerConfig
 from backend.resist.force_distribution import ForceLimits
 from backend.resist.impedance import ImpedanceGains
 from backend.session.law import LawFault
+from hardware.plants.cable_leg import ReferenceMotion
 
-__all__ = ["CableLawSpec", "CableLaw", "cable_law_spec", "ROM_MARGIN_RAD"]
+__all__ = ["CableLawSpec", "CableLaw", "MotionThenRest", "cable_law_spec", "ROM_MARGIN_RAD"]
 
 #: A joint may pass the patient's range of motion by this much before the session
 #: faults: a resisted motion's tracking error (the knee overshoots full extension
@@ -46,6 +47,8 @@ class CableLawSpec:
         The patient's joint-torque limit (for the cables' torque at each joint).
     innate_fit : dict or None
         The patient's calibrated tau_m (``InnateTorqueFit.to_dict()``), if any.
+    reference : ReferenceMotion or MotionThenRest, optional
+        The motion the passive and assisted modes track (default: eq. 43).
     """
 
     gains: ImpedanceGains
@@ -53,6 +56,7 @@ class CableLawSpec:
     rom_rad: tuple[tuple[float, float], tuple[float, float]]
     max_torque_Nm: float
     innate_fit: dict | None = None
+    reference: object = None
 
     kind = "cable"
     channels = (
@@ -83,8 +87,9 @@ class CableLawSpec:
             from backend.resist.calibration import InnateTorqueFit
 
             fit = InnateTorqueFit.from_dict(self.innate_fit)
+        extra = {} if self.reference is None else {"reference": self.reference}
         return ControllerConfig(
-            gains=self.gains, limits=self.limits, period_s=period_s, range_of_motion_rad=self.rom_rad, innate_fit=fit
+            gains=self.gains, limits=self.limits, period_s=period_s, range_of_motion_rad=self.rom_rad, innate_fit=fit, **extra
         )
 
     def build(self, period_s: float) -> "CableLaw":
@@ -153,7 +158,34 @@ class CableLaw:
         return (f1, f2, f3, f4), row
 
 
-def cable_law_spec(*, mode: str, settings, device_info: dict, patient_limits: dict, innate_fit: dict | None = None) -> CableLawSpec:
+@dataclass(frozen=True)
+class MotionThenRest:
+    """A reference motion for ``duration_s``, then at rest where it ended (the calibration manoeuvre).
+
+    Its cycles end at rest, so holding the end pose is smooth; the session is
+    stopped by the backend once the manoeuvre is over, and until then the leg
+    waits instead of starting another cycle.
+
+    Examples
+    --------
+    >>> m = MotionThenRest(ReferenceMotion(), 2.0)
+    >>> m.at(2.5) == m.at(2.0), [round(v, 4) for v in m.at(1.0)[0]]
+    (True, [-1.0472, 0.7854])
+    """
+
+    motion: ReferenceMotion
+    duration_s: float
+
+    def at(self, t_s: float):
+        return self.motion.at(min(t_s, self.duration_s))
+
+    def angle_range_rad(self):
+        return self.motion.angle_range_rad()
+
+
+def cable_law_spec(
+    *, mode: str, settings, device_info: dict, patient_limits: dict, innate_fit: dict | None = None, reference=None
+) -> CableLawSpec:
     """The cable law for a session, every check done now (before any motion).
 
     Parameters
@@ -166,6 +198,8 @@ def cable_law_spec(*, mode: str, settings, device_info: dict, patient_limits: di
         ``rom_deg`` (hip, knee), ``max_interaction_force_N``, ``max_joint_torque_Nm``.
     innate_fit : dict, optional
         The patient's calibrated tau_m.
+    reference : ReferenceMotion or MotionThenRest, optional
+        The tracked motion (default eq. 43); the calibration manoeuvre passes its own.
 
     Raises
     ------
@@ -176,7 +210,7 @@ def cable_law_spec(*, mode: str, settings, device_info: dict, patient_limits: di
     hard_max = float(device_info.get("hard_limits", {}).get("force_N", [0.0, math.inf])[1])
     f_max = min(settings.f_max_N, hard_max, float(patient_limits["max_interaction_force_N"]))
     limits = ForceLimits(f_min_N=settings.f_min_N, f_max_N=f_max, df_max_N=settings.df_max_N)
-    if mode == "passive":
+    if mode in ("passive", "calibration"):  # the calibration manoeuvre: passive, eq. 44
         gains = ImpedanceGains.passive()
     elif mode == "active-assisted":
         gains = ImpedanceGains.active_assisted(alpha=settings.alpha, K_tau=settings.K_tau)
@@ -189,6 +223,7 @@ def cable_law_spec(*, mode: str, settings, device_info: dict, patient_limits: di
         (math.radians(rom["knee"][0]), math.radians(rom["knee"][1])),
     )
     spec = CableLawSpec(gains=gains, limits=limits, rom_rad=rom_rad,
-                        max_torque_Nm=float(patient_limits["max_joint_torque_Nm"]), innate_fit=innate_fit)
+                        max_torque_Nm=float(patient_limits["max_joint_torque_Nm"]), innate_fit=innate_fit,
+                        reference=reference)
     spec.build(float(device_info.get("period_s", 0.01)))  # the controller's own checks
     return spec

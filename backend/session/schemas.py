@@ -23,6 +23,9 @@ __all__ = [
 ]
 
 Mode = Literal["passive", "active-assisted", "active-resistive"]
+# What a session can be: a mode a client asks for, or the cable robot's calibration
+# manoeuvre (started by POST /api/patients/{id}/cable-calibrations, never by POST /api/sessions).
+SessionMode = Literal["passive", "active-assisted", "active-resistive", "calibration"]
 
 
 class PneumaticGains(BaseModel):
@@ -130,13 +133,15 @@ class SessionRead(BaseModel):
     patient_id: int
     therapist_id: int
     device_id: str
-    mode: Mode
+    mode: SessionMode
     state: str
     device_kind: str = "pneumatic"
     gains: PneumaticGains | None
     trajectory: TrajectorySpec
     assist: KneeAssistSettings | None = None
     resist: CableSettings | None = None
+    # Cable robot: the patient's tau_m calibration this session uses (None: not calibrated, tau_m_hat = 0).
+    calibration_id: int | None = None
     period_s: float
     started_at: datetime
     stopped_at: datetime | None

@@ -32,6 +32,7 @@ from backend.session.schemas import (
     SessionCreate,
     SessionRead,
     SessionStats,
+    TrajectorySpec,
 )
 from backend.session.trajectory import Trajectory
 from backend.session.pneumatic_law import PneumaticAdmittanceSpec
@@ -102,6 +103,7 @@ class Session:
     simulated: bool = False
     device_kind: str = "pneumatic"
     stability_leg: dict | None = None  # the identified leg the gains are checked against
+    calibration_id: int | None = None  # cable robot: the tau_m calibration in use (None: not calibrated)
     started_at: datetime = field(default_factory=utcnow)
     stopped_at: datetime | None = None
 
@@ -122,6 +124,7 @@ class Session:
             trajectory=self.spec.trajectory,
             assist=self.spec.assist,
             resist=self.spec.resist,
+            calibration_id=self.calibration_id,
             period_s=self.period_s,
             started_at=self.started_at,
             stopped_at=self.stopped_at,
@@ -168,6 +171,7 @@ def read_record(record: SessionRecord, period_s: float | None = None) -> Session
         trajectory=record.trajectory,
         assist=(record.gains or {}).get("assist"),
         resist=(record.gains or {}).get("resist"),
+        calibration_id=(record.gains or {}).get("calibration_id") if record.device_kind == "cable" else None,
         period_s=period_s or (record.stats or {}).get("period_s", 0.0),
         started_at=as_utc(record.started_at),
         stopped_at=as_utc(record.stopped_at) if record.stopped_at else None,
@@ -185,7 +189,13 @@ def _stored_settings(kind: str, settings: dict) -> dict:
         return settings["gains"]
     if kind == "knee_exo":
         return {"assist": settings["assist"], "design": settings["design"]}
-    return {"resist": settings["resist"], "limits": settings["limits"]}
+    return {"resist": settings["resist"], "limits": settings["limits"], "calibration_id": settings.get("calibration_id")}
+
+
+def _cable_limits(law) -> dict:
+    lim = law.limits
+    return {"f_min_N": lim.f_min_N, "f_max_N": lim.f_max_N, "df_max_N": lim.df_max_N,
+            "rom_rad": [list(r) for r in law.rom_rad], "max_torque_Nm": law.max_torque_Nm}
 
 
 class SessionManager:
@@ -232,19 +242,10 @@ class SessionManager:
             404 for an unknown device, 409 if it is offline, busy or e-stopped,
             422 if its kind has no controller yet.
         """
-        record = self._devices.get(spec.device_id)
-        if record is None:
-            raise SessionError(404, f"unknown device {spec.device_id!r}")
-        if not record.online:
-            raise SessionError(409, f"device {spec.device_id!r} is offline")
-        info = self._devices.refresh_info(spec.device_id)
-        if info is None:
-            raise SessionError(409, f"device {spec.device_id!r} does not answer")
+        record, info = self._device(spec.device_id)
         kind = info.get("kind")
         if kind not in ("pneumatic", "knee_exo", "cable"):
             raise SessionError(422, f"no controller for device kind {kind!r} yet")
-        if info.get("status", {}).get("estop_latched"):
-            raise SessionError(409, f"device {spec.device_id!r} has its e-stop latched; re-arm it first")
         simulated = bool(info.get("simulated"))
         if kind == "pneumatic":
             law, settings = self._pneumatic_law(
@@ -258,6 +259,65 @@ class SessionManager:
             if spec.resist is None:
                 spec = spec.model_copy(update={"resist": CableSettings()})
             law, settings = self._cable_law(spec, info=info, patient_limits=patient_limits)
+        return self._launch(spec, record=record, info=info, kind=kind, law=law, settings=settings, therapist_id=therapist_id)
+
+    def create_calibration(self, *, patient_id: int, device_id: str, therapist_id: int, patient_limits: dict,
+                           motion, duration_s: float, before_motion=None) -> Session:
+        """Start the cable robot's calibration manoeuvre as a session of its own (mode ``calibration``).
+
+        Passive tracking (alpha = 0, K_tau = 0: eq. 44) of ``motion`` for
+        ``duration_s``, then at rest until the caller stops it; the patient's
+        limits apply as in any cable session (access checked by the caller).
+        ``before_motion(info) -> dict``, if given, runs once every check has
+        passed and before the first command; its answer is kept with the
+        session's metadata (``relax``).
+
+        Raises
+        ------
+        SessionError
+            404 unknown device, 409 offline, e-stopped, busy or not a cable robot,
+            422 limits or a motion the controller refuses.
+        """
+        from backend.session.cable_law import MotionThenRest
+
+        record, info = self._device(device_id)
+        if info.get("kind") != "cable":
+            raise SessionError(409, f"device {device_id!r} is a {info.get('kind')!r} device, not a cable robot")
+        if record.busy_session_id is not None:  # checked again when claimed; first so no hint goes to a busy device
+            raise SessionError(409, f"device {device_id!r} is busy with session {record.busy_session_id}")
+        # Validated fields, built without the Mode check: "calibration" is no mode a client may ask for.
+        spec = SessionCreate.model_construct(
+            patient_id=patient_id, device_id=device_id, mode="calibration", gains=None, trajectory=TrajectorySpec(),
+            assist=None, resist=CableSettings(alpha=0.0, K_tau=0.0),
+        )
+        try:
+            law = cable_law_spec(mode="calibration", settings=spec.resist, device_info=info, patient_limits=patient_limits,
+                                 reference=MotionThenRest(motion, float(duration_s)))
+        except ValueError as exc:
+            raise SessionError(422, str(exc)) from None
+        settings = {"resist": spec.resist.model_dump(), "limits": _cable_limits(law), "calibration_id": None,
+                    "calibration_duration_s": float(duration_s)}
+        if before_motion is not None:  # e.g. ask the (simulated) patient to relax; kept in the recording
+            settings["relax"] = before_motion(info)
+        return self._launch(spec, record=record, info=info, kind="cable", law=law, settings=settings, therapist_id=therapist_id)
+
+    def _device(self, device_id: str):
+        """The device's record and fresh info, or the SessionError that says why not."""
+        record = self._devices.get(device_id)
+        if record is None:
+            raise SessionError(404, f"unknown device {device_id!r}")
+        if not record.online:
+            raise SessionError(409, f"device {device_id!r} is offline")
+        info = self._devices.refresh_info(device_id)
+        if info is None:
+            raise SessionError(409, f"device {device_id!r} does not answer")
+        if info.get("status", {}).get("estop_latched"):
+            raise SessionError(409, f"device {device_id!r} has its e-stop latched; re-arm it first")
+        return record, info
+
+    def _launch(self, spec: SessionCreate, *, record, info: dict, kind: str, law, settings: dict, therapist_id: int) -> Session:
+        """Claim the device, write the row, start recorder and worker, wait for the loop."""
+        simulated = bool(info.get("simulated"))
         period_s = float(info["period_s"])
         session_id = str(uuid.uuid4())
         recording_path = self._recordings_dir / f"{session_id}.mcap"
@@ -286,7 +346,7 @@ class SessionManager:
         runner = SessionProcess(spec=worker, zenoh_session=self._zenoh, on_finish=self._on_finish)
         session = Session(
             session_id, spec, runner, period_s, therapist_id, recording_path, simulated=simulated, device_kind=kind,
-            stability_leg=settings.get("stability_leg"),
+            stability_leg=settings.get("stability_leg"), calibration_id=settings.get("calibration_id"),
         )
         with self._lock:
             if record.busy_session_id is not None:
@@ -378,15 +438,21 @@ class SessionManager:
         the robot's and the patient's, every check before any motion."""
         if spec.gains is not None or spec.assist is not None:
             raise SessionError(422, "the cable robot takes resist settings (not admittance gains or assist settings)")
+        calibration = None
+        if spec.mode != "passive":  # the active modes estimate tau_p = tau_hat - tau_m_hat (eq. 18)
+            from backend.calibration.service import latest_fit
+
+            with self._db.session() as db:
+                calibration = latest_fit(db, patient_id=spec.patient_id)
         try:
-            law = cable_law_spec(mode=spec.mode, settings=spec.resist, device_info=info, patient_limits=patient_limits)
-        except ValueError as exc:  # GainError, LimitsError, GeometryError, ConfigError
+            law = cable_law_spec(mode=spec.mode, settings=spec.resist, device_info=info, patient_limits=patient_limits,
+                                 innate_fit=calibration["fit"] if calibration else None)
+        except ValueError as exc:  # GainError, LimitsError, GeometryError, ConfigError, a malformed stored fit
             raise SessionError(422, str(exc)) from None
-        lim = law.limits
         settings = {
             "resist": spec.resist.model_dump(),
-            "limits": {"f_min_N": lim.f_min_N, "f_max_N": lim.f_max_N, "df_max_N": lim.df_max_N,
-                       "rom_rad": [list(r) for r in law.rom_rad], "max_torque_Nm": law.max_torque_Nm},
+            "limits": _cable_limits(law),
+            "calibration_id": calibration["id"] if calibration else None,
         }
         return law, settings
 

@@ -23,6 +23,8 @@ __all__ = ["Plant", "SimulatedPneumaticRig", "SimulatedKneeExo", "SimulatedCable
 
 #: Control period of the cable robot: T of the paper's Table 4.
 CABLE_PERIOD_S = 0.01
+#: A relax hint the next session has not used by then is dropped (device time, s).
+RELAX_HINT_TTL_S = 30.0
 
 #: Control period of the simulated knee exoskeleton. The paper does not give the
 #: controller's rate (an Arduino Mega drives the stepper). 10 ms (100 Hz) samples
@@ -48,6 +50,9 @@ class Plant(Protocol):
 
     def advance(self, duration_s: float) -> None:
         """Let ``duration_s`` of physical time pass (a no-op for real hardware)."""
+
+    # Optional: ``configure(request: dict) -> dict``, served on the node's ``config``
+    # queryable (a hint to a simulator, e.g. the cable robot's relaxed patient).
 
 
 class SimulatedPneumaticRig:
@@ -141,6 +146,13 @@ class SimulatedCableRobot:
     the robot is commanded, from the first command of a session on, and relaxes
     when the robot falls to its safe state (nobody trains against a limp robot);
     ``"relaxed"`` never produces torque (calibration, passive mode).
+
+    :meth:`configure` takes the backend's ``{"patient": "relax"}`` (the node's
+    ``config`` queryable): the simulated patient stays relaxed through the next
+    session, as a real patient does when the therapist asks before a calibration
+    (a real device has no such input; its node declares no ``config``). The hint
+    is spent by that session (effort resumes with the one after) and expires
+    unused after :data:`RELAX_HINT_TTL_S` of device time.
     """
 
     kind = "cable"
@@ -152,10 +164,25 @@ class SimulatedCableRobot:
             raise ValueError(f"bad cable-robot patient {patient!r}: use effort or relaxed")
         self.sim = CableRobotSimulator(config)
         self.patient = patient
-        self._effort = False
+        self._effort = False  # commanded: a session is driving the robot
+        self._relax_until_s: float | None = None  # a pending relax hint, valid until this device time
+        self._relaxed_session = False
 
     def info(self) -> dict:
-        return {**self.sim.info(), "firmware": "sim-cable-1", "patient_model": self.patient}
+        return {**self.sim.info(), "firmware": "sim-cable-1", "patient_model": self.patient, "config": {"patient": ["relax"]}}
+
+    def configure(self, request: dict) -> dict:
+        """Take a hint for the simulated patient (see the class); returns what was applied.
+
+        Raises
+        ------
+        ValueError
+            Anything but ``{"patient": "relax"}``.
+        """
+        if not isinstance(request, dict) or request != {"patient": "relax"}:
+            raise ValueError(f"the cable robot's config takes {{'patient': 'relax'}}, got {request!r}")
+        self._relax_until_s = self.sim.t_s + RELAX_HINT_TTL_S  # plain assignment: safe from Zenoh's thread
+        return {"patient": "relax", "applies_to": "next session", "expires_in_s": RELAX_HINT_TTL_S}
 
     def read(self) -> tuple[float, ...]:
         return tuple(self.sim.measure())
@@ -164,8 +191,12 @@ class SimulatedCableRobot:
         if self.patient == "effort" and (command is not None) != self._effort:
             self._effort = command is not None
             if self._effort:
-                self.sim.start_patient_effort()
+                until, self._relax_until_s = self._relax_until_s, None
+                self._relaxed_session = until is not None and self.sim.t_s <= until
+                if not self._relaxed_session:
+                    self.sim.start_patient_effort()
             else:
+                self._relaxed_session = False
                 self.sim.relax_patient()
         self.sim.apply(command)
 

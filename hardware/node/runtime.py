@@ -129,6 +129,8 @@ class DeviceNode:
         self._command_sub = s.declare_subscriber(key("command"), self._on_command)
         self._estop_sub = s.declare_subscriber(key("estop"), self._on_estop)
         self._info_q = s.declare_queryable(key("info"), self._on_info)
+        # Hints to a simulator (the cable robot's relaxed patient): only plants that take them.
+        self._config_q = s.declare_queryable(key("config"), self._on_config) if hasattr(self.plant, "configure") else None
         self._token = s.liveliness().declare_token(key("alive"))
         # EMG, for plants that record it (the knee exoskeleton): blocks of a few
         # tens of milliseconds, on their own key so the control loop never waits.
@@ -224,6 +226,14 @@ class DeviceNode:
                 }
             )
         query.reply(query.key_expr, json.dumps(info).encode())
+
+    def _on_config(self, query: zenoh.Query) -> None:
+        try:
+            request = json.loads(query.payload.to_bytes()) if query.payload is not None else None
+            reply = {"ok": True, "applied": self.plant.configure(request)}
+        except ValueError as exc:  # json's errors are ValueErrors too
+            reply = {"ok": False, "error": str(exc)}
+        query.reply(query.key_expr, json.dumps(reply).encode())
 
     # -- the control period ----------------------------------------------------
     def _flags(self) -> StateFlags:

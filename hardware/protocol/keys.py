@@ -20,7 +20,7 @@ __all__ = [
 
 DEFAULT_SITE = "demo"
 
-DEVICE_TOPICS = ("alive", "info", "state", "emg", "command", "estop")
+DEVICE_TOPICS = ("alive", "info", "state", "emg", "command", "estop", "config")
 
 # Zenoh reserves '*', '$', '?', '#' and '/' in key expressions; ids stay plain.
 _NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
