@@ -108,6 +108,12 @@ async def _load(url: str, cookie: dict, patient_ids: list[int], rate: float, dur
     }
 
 
+def _cpu_s(pid: int) -> float:
+    """User + system CPU time of a process (Linux /proc), seconds."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def _run_one(database: str, rate: float, duration_s: float) -> dict:
     from tests.conftest import Backend
 
@@ -129,7 +135,9 @@ def _run_one(database: str, rate: float, duration_s: float) -> dict:
             )
             ids.append(r.json()["id"])
         cookie = dict(backend.client.cookies)
+        cpu_before = _cpu_s(backend.process.pid)
         result = asyncio.run(_load(backend.url, cookie, ids, rate, duration_s))
+        result["server_cpu_ms_per_request"] = round((_cpu_s(backend.process.pid) - cpu_before) / result["requests"] * 1e3, 2)
     finally:
         backend.close()
         if pg is not None:

@@ -10,6 +10,7 @@ from __future__ import annotations
 from collections.abc import AsyncIterator
 
 from fastapi import Depends, HTTPException, Request, WebSocket
+from starlette.concurrency import run_in_threadpool
 from sqlalchemy.orm import Session
 
 from backend.auth.service import lookup
@@ -25,11 +26,15 @@ async def get_db(request: Request) -> AsyncIterator[Session]:
     # async: creating a Session does no I/O (it connects on first use, in the
     # route's worker thread), and closing one hands its idle connection back to the
     # pool without waiting; a sync generator would cost two thread-pool hops a request.
-    db = request.app.state.db.session()
-    try:
-        yield db
-    finally:
-        db.close()
+    # Admitted here, in the event loop, so that no worker thread ever waits for a
+    # pooled connection (see backend.database.core.REQUEST_SESSIONS).
+    database = request.app.state.db
+    async with database.request_slots:
+        db = database.session()
+        try:
+            yield db
+        finally:
+            db.close()
 
 
 def client_ip(request: Request) -> str:
@@ -43,12 +48,23 @@ def _token(headers, cookies) -> str | None:
     return cookies.get(COOKIE_NAME)
 
 
-def current_user(request: Request, db: Session = Depends(get_db)) -> User:
-    """The logged-in user; 401 if there is no live session."""
+async def current_user(request: Request, db: Session = Depends(get_db)) -> User:
+    """The logged-in user; 401 if there is no live session.
+
+    async, and answered from the app's :class:`SessionCache` when it can: most
+    requests then cost no query and no thread-pool hop for the login check.
+    """
     token = _token(request.headers, request.cookies)
     # The SPA marks its timer polls so that they do not count as the user's activity.
     activity = request.headers.get(BACKGROUND_HEADER) != "1"
-    found = lookup(db, token=token, policy=request.app.state.auth_policy, activity=activity) if token else None
+    found = None
+    if token:
+        policy, cache = request.app.state.auth_policy, request.app.state.auth_cache
+        found = cache.get(token, policy=policy, activity=activity)
+        if found is None:
+            found = await run_in_threadpool(lookup, db, token=token, policy=policy, activity=activity)
+            if found is not None:
+                cache.put(token, found)
     if found is None:
         raise HTTPException(401, "not logged in or session expired", headers={"WWW-Authenticate": "Bearer"})
     request.state.user, request.state.auth_session = found

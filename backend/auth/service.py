@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import hashlib
 import secrets
+import time
 from dataclasses import dataclass
 from datetime import timedelta
 
@@ -16,7 +17,7 @@ from backend.auth.passwords import verify_password
 from backend.timeutil import as_utc, utcnow
 from backend.user.models import User
 
-__all__ = ["AuthPolicy", "LoginRefused", "login", "lookup", "revoke", "token_sha256"]
+__all__ = ["AuthPolicy", "LoginRefused", "SessionCache", "login", "lookup", "revoke", "token_sha256"]
 
 
 @dataclass(frozen=True)
@@ -92,7 +93,8 @@ def lookup(db: Session, *, token: str, policy: AuthPolicy, activity: bool = True
     counting as use, so an open tab alone never keeps a login alive.
 
     The user and session returned are snapshots, not attached to ``db`` (no
-    password hash): change them through their own queries (``db.merge``).
+    password hash), shared by the requests of :class:`SessionCache`: never change
+    them; change the rows with their own statements (as :func:`revoke` does).
     """
     row = db.connection().execute(_LOOKUP, {"token_sha256": token_sha256(token)}).first()
     if row is None:
@@ -100,21 +102,71 @@ def lookup(db: Session, *, token: str, policy: AuthPolicy, activity: bool = True
     n = len(_SESSION_COLUMNS)
     auth = AuthSession(**dict(zip(_SESSION_COLUMNS, row[:n])))
     user = User(**dict(zip(_USER_COLUMNS, row[n:])))
-    if auth.revoked_at is not None:
-        return None
     now = utcnow()
-    if (now - as_utc(auth.created_at)).total_seconds() > policy.absolute_lifetime_s:
+    if not _alive(user, auth, policy, now):
         return None
     idle_s = (now - as_utc(auth.last_seen_at)).total_seconds()
-    if idle_s > policy.inactivity_timeout_s:
-        return None
-    if not user.active:
-        return None
     if activity and idle_s > policy.touch_interval_s:
         db.connection().execute(_TOUCH, {"session_id": auth.id, "now": now})
         db.commit()
         auth.last_seen_at = now
     return user, auth
+
+
+def _alive(user: User, auth: AuthSession, policy: AuthPolicy, now) -> bool:
+    if auth.revoked_at is not None or not user.active:
+        return False
+    if (now - as_utc(auth.created_at)).total_seconds() > policy.absolute_lifetime_s:
+        return False
+    return (now - as_utc(auth.last_seen_at)).total_seconds() <= policy.inactivity_timeout_s
+
+
+class SessionCache:
+    """Live logins seen in the last ``ttl_s`` seconds, so that a burst of requests
+    does not look the same token up in the database every time.
+
+    Only live sessions are kept, and the limits are checked again on every hit, so a
+    cached login still times out to the second. Logout and changes of a user made
+    through the API forget at once (:meth:`forget_session`, :meth:`forget_user`);
+    a change made outside this process (``rehab users``, another node, SQL) takes
+    effect within ``ttl_s``. A hit that would renew the session (``touch_interval_s``)
+    is a miss, so the renewal is written.
+    """
+
+    def __init__(self, ttl_s: float = 2.0):
+        self.ttl_s = ttl_s
+        self._entries: dict[str, tuple[float, User, AuthSession]] = {}
+
+    def get(self, token: str, *, policy: AuthPolicy, activity: bool) -> tuple[User, AuthSession] | None:
+        """The cached login of ``token`` if it is fresh and still alive, else None (a miss)."""
+        entry = self._entries.get(token_sha256(token))
+        if entry is None or time.monotonic() - entry[0] > self.ttl_s:
+            return None
+        _, user, auth = entry
+        now = utcnow()
+        if not _alive(user, auth, policy, now):
+            return None
+        if activity and (now - as_utc(auth.last_seen_at)).total_seconds() > policy.touch_interval_s:
+            return None
+        return user, auth
+
+    def put(self, token: str, found: tuple[User, AuthSession]) -> None:
+        if len(self._entries) > 10_000:  # many distinct tokens: start again rather than grow
+            self._entries.clear()
+        self._entries[token_sha256(token)] = (time.monotonic(), *found)
+
+    def forget_session(self, session_id: int) -> None:
+        for key, (_, _, auth) in list(self._entries.items()):
+            if auth.id == session_id:
+                self._entries.pop(key, None)
+
+    def forget_user(self, user_id: int) -> None:
+        for key, (_, user, _) in list(self._entries.items()):
+            if user.id == user_id:
+                self._entries.pop(key, None)
+
+    def clear(self) -> None:
+        self._entries.clear()
 
 
 def revoke(db: Session, *, session_id: int) -> None:

@@ -53,6 +53,7 @@ def logout_route(request: Request, response: Response, db: Session = Depends(get
     """Revoke the session server-side, so a copied cookie is worthless too."""
     user = request.state.user
     revoke(db, session_id=request.state.auth_session.id)
+    request.app.state.auth_cache.forget_session(request.state.auth_session.id)
     record(db, action="logout", actor=user, target_type="user", target_id=user.id, ip=client_ip(request))
     response.delete_cookie(COOKIE_NAME, path="/")
     response.status_code = 204

@@ -7,6 +7,7 @@ setting ``REHAB_DATABASE_URL``.  The schema is owned by Alembic
 
 from __future__ import annotations
 
+import asyncio
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -16,7 +17,7 @@ from sqlalchemy import create_engine, event
 from sqlalchemy.engine import Engine
 from sqlalchemy.orm import DeclarativeBase, Session, sessionmaker
 
-__all__ = ["Base", "Database", "alembic_config", "upgrade", "downgrade"]
+__all__ = ["Base", "Database", "REQUEST_SESSIONS", "alembic_config", "upgrade", "downgrade"]
 
 MIGRATIONS_DIR = Path(__file__).resolve().parent / "migrations"
 
@@ -36,11 +37,15 @@ def _sqlite_pragmas(dbapi_connection, _record) -> None:
     cursor.close()
 
 
-# More connections than the web server's thread pool (anyio's 40 threads): a
-# request holds its connection across several thread-pool calls (dependency,
-# view, cleanup), so a smaller pool can deadlock under load, every thread
-# waiting for a connection that only a waiting thread could give back.
+# A request holds its connection across several thread-pool calls (the user
+# lookup, then the view), so requests in flight can hold every connection while
+# the worker threads wait for one: a deadlock until pool_timeout. The web app
+# therefore admits at most REQUEST_SESSIONS requests with a database session at
+# a time (``Database.request_slots``, waited for in the event loop, not in a
+# thread), fewer than the pool holds; the rest are for the recorder, the session
+# manager and the background jobs.
 _POOL = {"pool_size": 20, "max_overflow": 40, "pool_timeout": 10}
+REQUEST_SESSIONS = 48
 
 
 def make_engine(url: str) -> Engine:
@@ -83,6 +88,14 @@ class Database:
         self.url = url
         self.engine = make_engine(url)
         self.sessionmaker = sessionmaker(self.engine, expire_on_commit=False)
+        self._request_slots: asyncio.Semaphore | None = None
+
+    @property
+    def request_slots(self) -> asyncio.Semaphore:
+        """Admission of web requests to the pool (created in the event loop that uses it)."""
+        if self._request_slots is None:
+            self._request_slots = asyncio.Semaphore(REQUEST_SESSIONS)
+        return self._request_slots
 
     def session(self) -> Session:
         return self.sessionmaker()

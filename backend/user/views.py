@@ -38,4 +38,5 @@ def update_route(user_id: PathId, spec: UserUpdate, request: Request, db: Sessio
         raise HTTPException(404, "unknown user")
     update_user(db, user=user, spec=spec)
     record(db, action="user.update", actor=admin, target_type="user", target_id=user.id, ip=client_ip(request))
+    request.app.state.auth_cache.forget_user(user.id)  # committed: a role or active change counts now
     return user

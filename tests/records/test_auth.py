@@ -62,6 +62,13 @@ def _age_session(api, **fields) -> None:
     with api.db().session() as db:
         db.execute(update(AuthSession).values(**fields))
         db.commit()
+    _changed_outside_the_app(api)
+
+
+def _changed_outside_the_app(api) -> None:
+    """The rows were changed behind the app's back: without this, its login cache
+    would see the change only after its TTL (SessionCache, 2 s)."""
+    api.app.state.auth_cache.clear()
 
 
 def test_inactivity_timeout_is_30_minutes(api):
@@ -101,3 +108,42 @@ def _age_session_by(api, *, minutes: float) -> None:
         for auth in db.scalars(select(AuthSession)):
             auth.last_seen_at = auth.last_seen_at - timedelta(minutes=minutes)
         db.commit()
+    _changed_outside_the_app(api)
+
+
+def test_the_login_cache_checks_the_limits_on_every_hit():
+    """A cached login still times out to the second, and a hit that would renew it is a miss."""
+    from backend.auth.models import AuthSession as Row
+    from backend.auth.service import AuthPolicy, SessionCache
+    from backend.user.models import User
+
+    policy = AuthPolicy()
+    cache = SessionCache(ttl_s=60.0)
+    user = User(id=1, username="therapist", role="therapist", active=True)
+    fresh = Row(id=7, user_id=1, created_at=utcnow(), last_seen_at=utcnow(), revoked_at=None)
+    cache.put("token-a", (user, fresh))
+    assert cache.get("token-a", policy=policy, activity=True) == (user, fresh)
+    assert cache.get("token-b", policy=policy, activity=True) is None
+    idle = Row(id=8, user_id=1, created_at=utcnow(), last_seen_at=utcnow() - timedelta(minutes=31), revoked_at=None)
+    cache.put("token-c", (user, idle))
+    assert cache.get("token-c", policy=policy, activity=False) is None  # timed out although cached
+    renew = Row(id=9, user_id=1, created_at=utcnow(), last_seen_at=utcnow() - timedelta(seconds=45), revoked_at=None)
+    cache.put("token-d", (user, renew))
+    assert cache.get("token-d", policy=policy, activity=False) == (user, renew)
+    assert cache.get("token-d", policy=policy, activity=True) is None  # goes to the database, which renews
+    cache.forget_session(7)
+    assert cache.get("token-a", policy=policy, activity=True) is None
+    cache.put("token-a", (user, fresh))
+    cache.forget_user(1)
+    assert cache.get("token-a", policy=policy, activity=True) is None
+    stale = SessionCache(ttl_s=0.0)
+    stale.put("token-a", (user, fresh))
+    assert stale.get("token-a", policy=policy, activity=True) is None  # older than the TTL
+
+
+def test_a_logged_out_token_is_refused_at_once_although_it_was_cached(api):
+    client = api.client("therapist")
+    token = client.cookies.get("rehab_session")
+    assert client.get("/api/auth/me").status_code == 200  # now in the cache
+    assert client.post("/api/auth/logout").status_code == 204
+    assert api.client(None).get("/api/auth/me", headers={"Authorization": f"Bearer {token}"}).status_code == 401
