@@ -23,7 +23,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 from backend.assist.views import router as assist_router
 from backend.assist.views import session_router as assist_session_router
 from backend.audit.views import router as audit_router
-from backend.auth.service import AuthPolicy
+from backend.auth.service import AuthPolicy, SessionCache
 from backend.auth.views import router as auth_router
 from backend.compute import ComputePool
 from backend.identification.service import mark_interrupted
@@ -91,6 +91,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.state.auth_policy = AuthPolicy(
             inactivity_timeout_s=settings.inactivity_timeout_s, absolute_lifetime_s=settings.absolute_lifetime_s
         )
+        app.state.auth_cache = SessionCache()
         app.state.zenoh = session
         app.state.devices = devices
         app.state.sessions = sessions
