@@ -14,7 +14,9 @@ A contract other checks use. ``backend/cli.py`` wires it through
     ``rms_deviation_from_reference_rad`` is against eq. 43. ``opposition_fraction``
     pools both joints (Fig. 6c-d); per joint and torque-vector variants are printed too,
     with the knee's breakdown (``patient_torque_sign_changes``,
-    ``estimate_sign_agreement_per_joint``, ``commanded_opposition_fraction_per_joint``).
+    ``estimate_sign_agreement_per_joint``, ``commanded_opposition_fraction_per_joint``,
+    and ``opposition_losses_per_joint``: why each sample that is not opposed is not,
+    see :mod:`backend.resist.opposition`).
     NAME is a symbol of Tables 2-4, eq. 41 or eqs. 46-47 (``m1 m2 l1 l2 R1 R2 c1 c2 K1
     K2 C1 C2 T N_d F_max F_min dF_max M_d C_d K_d K_tau alpha P_x1..P_y4 d1..d4 w1..w4
     ...``), in SI units; gains set both joints.
@@ -39,6 +41,10 @@ __all__ = ["add_arguments", "run", "main"]
 
 def _overrides(items: list[str] | None) -> dict[str, float]:
     return parse_overrides(items, OVERRIDE_NAMES)
+
+
+def _pair(values) -> str:
+    return f"{values[0]}, {values[1]}"
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
@@ -70,6 +76,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         print(json.dumps(payload, allow_nan=False))
     else:
         hip, knee = m["opposition_fraction_per_joint"]
+        losses = m["opposition_losses_per_joint"]
         print(
             f"{m['mode']}, {m['duration_s']:g} s, seed {m['seed']}: cables oppose the patient "
             f"{100 * m['opposition_fraction']:.2f} % of the time (hip {100 * hip:.2f} %, knee {100 * knee:.2f} %)\n"
@@ -80,7 +87,9 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             # Why the knee's share is lower (see backend.resist.simulate): sign changes seen one sample late.
             f"  knee: patient torque changes sign {m['patient_torque_sign_changes'][1]} times, its estimate has "
             f"its sign {100 * m['estimate_sign_agreement_per_joint'][1]:.2f} %, the command opposes it "
-            f"{100 * m['commanded_opposition_fraction_per_joint'][1]:.2f} %, the cables {100 * knee:.2f} %"
+            f"{100 * m['commanded_opposition_fraction_per_joint'][1]:.2f} %, the cables {100 * knee:.2f} %\n"
+            f"  samples not opposed (hip, knee): late estimate {_pair(losses['late_estimate'])}, commanded sign "
+            f"{_pair(losses['commanded_sign'])}, force limits {_pair(losses['force_limits'])}"
         )
     return 0
 

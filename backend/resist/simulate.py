@@ -19,27 +19,68 @@ The steps, as the paper's simulation section describes them:
 4. Training from the initial state of eq. 42: the patient produces torque by
    eqs. 46-49 and the controller runs the chosen mode.
 
-Metrics: ``opposition_fraction`` is the share of (sample, joint) pairs in
-which the cable torque on the joint has the opposite sign of the patient's
-torque (Fig. 6c-d of the paper, both joints pooled); per joint too.
+Metrics (:mod:`backend.resist.opposition`): ``opposition_fraction`` is the share
+of (sample, joint) pairs in which the cable torque on the joint has the opposite
+sign of the patient's torque (Fig. 6c-d of the paper, both joints pooled); per
+joint and for the torque vector too; ``opposition_losses_per_joint`` gives the
+reason for every pair that is not opposed (late estimate, commanded sign, force
+limits).
 
-Why the knee's share stays near 96 % (the paper reports 99.7 %): the knee's
-patient torque follows tau_r of eq. 45, and with Table 2 and eq. 43 the torque
-that moves the leg along eq. 43 changes sign twice per cycle (t = 0.49 s and
-1.40 s; under 0.25 N m for 11.5 % of the time), whereas the hip's stays
-between -20.4 and -8.6 N m. The passive-run tau_r does the same: the knee's
-patient torque changes sign 20 times in 20 s, the hip's never. The law can
-only oppose tau_p_hat(k), which eqs. 13-14 make one sample late, so each sign
-change costs about one knee sample whatever the gains; even alpha = 1 (cables
-= -K_tau tau_p_hat exactly) keeps the knee near 98.4 %. With the paper's
-alpha = 0.8 (seeds 0-4) the commanded knee torque tau_d has the patient's
-sign in 1.7-2.4 % of the samples (the late estimate's 0.8-1 % included; the
-rest is the impedance term outweighing -alpha K_tau tau_p_hat near the
-crossings), and the 2 N step limit keeps the cables from following a
-correctly signed command in another 1.6-2.1 %. The breakdown metrics measure
-each part: ``commanded_opposition_fraction_per_joint`` (sign of tau_d against
-tau_p), ``estimate_sign_agreement_per_joint`` (tau_p_hat(k) with tau_p(k)'s
-sign) and ``patient_torque_sign_changes``.
+Why the pooled share stays near 98 % (the paper reports 99.7 %), seeds 0-9:
+hip 99.95 % (only k = 0, before any estimate), knee 95.55-96.75 %, pooled
+97.75-98.35 %, torque vector 99.95 %. The knee loses 65-89 of its 2000 samples:
+15-18 to the late estimate, 18-32 to the commanded sign, 32-42 to the force
+limits. An audit of the implementation against the paper (eqs. 9-25, 41-49,
+Tables 2-4) found no mistake that changes this; the causes are the paper's own
+set-up:
+
+* The knee's patient torque follows tau_r (eq. 45), and with Table 2 the torque
+  that moves the leg along eq. 43 changes sign twice per cycle (the inverse
+  dynamics: at t = 0.49 s and 1.40 s, where the inertial term, proportional to
+  cos(pi t), changes sign and gravity, spring, damping and Coriolis torques
+  nearly cancel; not at theta_3 = 0, where the knee's gravity torque is zero and
+  tau_r is at its most negative). The passive-run tau_r does the same (20 sign
+  changes in 20 s), the hip's never changes sign.
+* The law can only oppose tau_p_hat(k), which eqs. 13-14 make one sample late.
+* Near a knee crossing the commanded knee torque is the small difference of
+  terms of about 2 N m that the hip's torques (-8 .. -24 N m) put on the knee
+  through M^-1 in eqs. 24-25; ``-alpha K_tau tau_p_hat`` only wins once the
+  knee's torque is a few tenths of a N m.
+* With Table 3 (the digest's reading) only cable 4 can extend the knee, and at
+  the poses where the force limits cost samples (hip flexed 15-22 deg, knee
+  7-12 deg) its knee moment arm is 0-5 cm against cable 3's 4.5-6.3 cm of
+  flexion: every one of those losses comes right after the knee's patient
+  torque turns to flexion, rising at 15-50 N m/s (it follows the passive-run
+  tau_r), while 2 N force steps let the cables' knee torque fall by at most
+  0.22 N m per sample.
+
+Readings tried (what the paper leaves open; pooled per joint, seeds 0-2 unless
+noted; none reaches 99 %):
+
+* tau_r (eq. 45): the passive run's command tau_d (adopted; the text obtains
+  tau_r "using eq. 24") 98.02-98.15 %; its applied cable torque B f
+  95.23-95.40 %; the inverse dynamics of eq. 43 (a passive run that tracks
+  perfectly) 97.38-97.45 %; the passive run without force limits
+  96.40-96.53 %; without the 5 % innate uncertainty 98.02-98.12 %; one sample
+  earlier or later 98.02-98.15 %.
+* Fig. 3's phi: no innate torque 97.58-97.72 %; the knee's threshold at 0 deg
+  97.58-97.75 %, at 40 deg of flexion 93.88-94.15 %; tau_m_hat at
+  (theta, omega)(k), as the text words it, instead of (k-1) 98.12-98.17 %.
+* The patient: R drawn once per run 97.82-98.32 %, shared by both joints
+  97.97-98.32 %; tau(0) = 0 (eq. 42 read as the first sample's torque)
+  98.22-98.38 %.
+* omega_dot_d (not given): 0 86.65-87.00 %; backward difference 97.08-97.30 %;
+  central 97.97-98.17 % (the adopted forward difference is best).
+* The model: eq. 10's forward-Euler plant 91.85-92.15 %; M11 with eq. 3's
+  printed factor 1 94.17-94.35 %; the 15 other sign conventions of Table 3's
+  anchors, w and d (seed 0) 39.1-95.7 %.
+* The metric: sampled every 20 ms (the text's "time step") 98.00-98.10 %;
+  against the motion (sign of omega) instead of the torque about 49 %; the
+  torque vector 99.95 % (>= 99 %, but it weighs the hip's 8-24 N m against the
+  knee's few N m, and Fig. 6c-d is per joint, so ``opposition_fraction`` stays
+  per joint).
+* Off the paper's values (not adopted): T = 0.02 s, the text's "time step",
+  88.00-88.65 % (seeds 0-1); alpha = 1 99.15 % (seed 0).
 """
 
 from __future__ import annotations
@@ -53,6 +94,7 @@ from backend.resist.calibration import CALIBRATION_MOTION, InnateTorqueFit, cali
 from backend.resist.controller import CableController, ControllerConfig, ConfigError
 from backend.resist.force_distribution import ForceLimits
 from backend.resist.impedance import MODES, ImpedanceGains
+from backend.resist.opposition import opposition_summary
 from hardware.plants.cable_leg import (
     TABLE2_PATIENT,
     TABLE3_CABLES,
@@ -294,7 +336,7 @@ def simulate(setup: SimulationSetup) -> SimulationResult:
     exact = rows[:, 21] > 0.5
     omega = rows[:, 22:24]
 
-    opposing = np.sign(tau_p) * np.sign(tau_c) < 0
+    opp = opposition_summary(tau_p, tau_c, tau_d, tau_p_hat)
     steps = np.abs(np.diff(np.vstack([np.asarray(base.initial_forces_N, dtype=float), forces]), axis=0))
     # tau_p_hat(k) estimates the torque of sample k-1 (eq. 14).
     est_err = tau_p_hat[1:] - tau_p[:-1]
@@ -304,13 +346,15 @@ def simulate(setup: SimulationSetup) -> SimulationResult:
         "seed": setup.seed,
         "duration_s": float(n * setup.period_s),
         "samples": n,
-        "opposition_fraction": float(np.mean(opposing)),
-        "opposition_fraction_per_joint": [float(v) for v in np.mean(opposing, axis=0)],
-        "opposition_fraction_torque_vector": float(np.mean(np.sum(tau_p * tau_c, axis=1) < 0)),
-        "commanded_opposition_fraction_per_joint": [float(v) for v in np.mean(np.sign(tau_p) * np.sign(tau_d) < 0, axis=0)],
+        "opposition_fraction": opp.fraction,
+        "opposition_fraction_per_joint": list(opp.per_joint),
+        "opposition_fraction_torque_vector": opp.torque_vector,
+        "commanded_opposition_fraction_per_joint": list(opp.commanded_per_joint),
         # The law acts on tau_p_hat(k), which estimates tau_p(k - 1): its sign is wrong just after each sign change.
-        "estimate_sign_agreement_per_joint": [float(v) for v in np.mean(np.sign(tau_p_hat) == np.sign(tau_p), axis=0)],
-        "patient_torque_sign_changes": [int(v) for v in np.sum(np.sign(tau_p[1:]) != np.sign(tau_p[:-1]), axis=0)],
+        "estimate_sign_agreement_per_joint": list(opp.estimate_sign_agreement_per_joint),
+        "patient_torque_sign_changes": list(opp.sign_changes_per_joint),
+        # Why each (sample, joint) pair that is not opposed is not (backend.resist.opposition); they add up.
+        "opposition_losses_per_joint": {k: list(v) for k, v in opp.losses_per_joint.items()},
         "max_force_N": float(forces.max()),
         "min_force_N": float(forces.min()),
         "max_force_step_N": float(steps.max()),

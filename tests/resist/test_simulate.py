@@ -9,7 +9,7 @@ from backend.resist.calibration import CALIBRATION_MOTION, calibrate
 from backend.resist.controller import CableController, ConfigError
 from backend.resist.force_distribution import LimitsError
 from backend.resist.simulate import OVERRIDE_NAMES, SimulationSetup, simulate
-from hardware.plants.cable_leg import GeometryError, InnateTorqueModel, ReferenceMotion
+from hardware.plants.cable_leg import GeometryError, InnateTorqueModel, ReferenceMotion, cable_jacobian
 from hardware.sim.cable_robot import CableRobotSimulator
 
 SEEDS = (0, 1, 2, 3, 4)
@@ -35,9 +35,12 @@ def test_cables_oppose_the_patients_torque(runs):
 
     Measured with the paper's parameters over 20 s, seeds 0-4: hip 99.95 % (the one lost
     sample is k = 0, before any estimate), knee 95.55-96.75 %, both joints pooled
-    97.75-98.35 % (mean 98.08 %), joint-torque vector (tau_p . tau_cable < 0) 99.95 %.
-    The paper reports 99.7 %; per joint the knee does not get there, and
-    test_why_the_knee_falls_short_of_the_paper documents why.
+    97.75-98.35 % (mean 98.08 %; seeds 5-9: 97.92-98.05 %), joint-torque vector
+    (tau_p . tau_cable < 0) 99.95 %. The paper reports 99.7 %; the issue asks for 99 %
+    pooled, which is NOT met. An audit of the implementation against the paper found no
+    mistake behind it, and none of the readings the paper leaves open reaches 99 % per
+    joint (backend/resist/simulate.py lists them with their shares); only the torque-vector
+    reading of the headline does. test_why_the_knee_falls_short_of_the_paper says why.
     """
     for seed, r in runs.items():
         m = r.metrics
@@ -51,13 +54,21 @@ def test_cables_oppose_the_patients_torque(runs):
 
 
 def test_why_the_knee_falls_short_of_the_paper(runs):
-    """The knee's patient torque changes sign 20 times in 20 s and the law only sees it one sample late.
+    """Every knee sample that is not opposed, by reason (seeds 0-4; they add up).
 
-    Eqs. 13-14 give tau_p_hat(k) from the sensors of sample k - 1, so just after every sign
-    change of tau_p the law opposes the old sign: at least 15 knee samples (0.75 %) are
-    lost whatever the gains (measured 16-19, k = 0 included). The commanded knee torque tau_d has the
-    opposing sign in 97.6-98.35 % of the samples; the 2 N step limit loses a further
-    1.6-2.1 % (commanded sign right, cables not there yet).
+    The knee's patient torque changes sign 20 times in 20 s (eq. 43 with Table 2 makes the
+    knee torque cross zero twice per cycle), the hip's never. The knee loses 65-89 of its
+    2000 samples:
+
+    * late estimate, 15-18: eqs. 13-14 give tau_p_hat(k) from the sensors of sample k - 1, so
+      right after a sign change the law opposes the old sign (k = 0 included);
+    * commanded sign, 18-32: the estimate has the right sign but tau_d of eqs. 24-25 does
+      not oppose: near a crossing the knee's command is the small difference of terms of
+      about 2 N m that the hip's torques put on the knee through M^-1;
+    * force limits, 32-41: tau_d opposes but 2 N steps cannot turn the cables' knee torque
+      round in time (test_force_limit_losses_are_where_no_cable_extends_the_knee).
+
+    The commanded knee torque opposes in 97.6-98.35 % of the samples.
     """
     for seed, r in runs.items():
         m = r.metrics
@@ -67,6 +78,30 @@ def test_why_the_knee_falls_short_of_the_paper(runs):
         cmd_hip, cmd_knee = m["commanded_opposition_fraction_per_joint"]
         assert cmd_hip >= 0.999 and cmd_knee >= 0.975, (seed, cmd_knee)
         assert m["opposition_fraction_per_joint"][1] < cmd_knee, seed
+        losses = m["opposition_losses_per_joint"]
+        assert [losses[k][0] for k in ("late_estimate", "commanded_sign", "force_limits")] == [1, 0, 0], seed
+        late, law, limits = (losses[k][1] for k in ("late_estimate", "commanded_sign", "force_limits"))
+        assert late + law + limits == round(2000 * (1 - m["opposition_fraction_per_joint"][1])), seed
+        assert 15 <= late <= 19 and law <= 33 and limits <= 42 and late + law + limits <= 90, (seed, late, law, limits)
+
+
+def test_force_limit_losses_are_where_no_cable_extends_the_knee(runs):
+    """Where tau_d opposes but the cables do not (seed 0): right after the knee's patient torque
+    turns to flexion, which only cable 4 can oppose, and at those poses (hip flexed 15-22 deg)
+    its knee moment arm is 0-5 cm against cable 3's 4.5-6.3 cm of flexion, so the cables' knee
+    torque falls by at most 0.22 N m per sample while the patient's rises at 15-50 N m/s.
+    """
+    r = runs[0]
+    tp, tc, td, th = r.tau_patient_Nm[:, 1], r.tau_cable_Nm[:, 1], r.tau_d_Nm[:, 1], r.tau_patient_hat_Nm[:, 1]
+    lost = ~(np.sign(tp) * np.sign(tc) < 0)
+    limits = np.flatnonzero(lost & (np.sign(th) == np.sign(tp)) & (np.sign(tp) * np.sign(td) < 0))
+    assert limits.size == r.metrics["opposition_losses_per_joint"]["force_limits"][1] > 0
+    assert np.all(tp[limits] > 0)  # the patient flexes the knee: the cables must extend it
+    B = np.array([cable_jacobian(t) for t in r.theta_rad[limits]])
+    assert np.all(B[:, 1, 3] > -0.05) and np.all(B[:, 1, 2] > 0.04)
+    assert np.all(np.degrees(r.theta_rad[limits, 0]) < -14.0)
+    assert np.all(np.diff(tc)[limits - 1] > -0.23)
+    assert np.max(np.diff(tp)[limits - 1]) > 0.4  # N m per 10 ms
 
 
 def test_even_pure_torque_opposition_keeps_the_knee_under_99_percent():
@@ -165,6 +200,33 @@ def test_the_papers_997_needs_the_current_patient_torque_and_alpha_1():
     assert hip >= 0.999 and knee >= 0.994 and (hip + knee) / 2 >= 0.997, (hip, knee)
     hip, knee = _opposition_with_current_patient_torque(SimulationSetup(seed=0))
     assert knee < 0.98 and (hip + knee) / 2 < 0.99, (hip, knee)
+
+
+_NO_INNATE = InnateTorqueModel(hip_stiffness_Nm_per_rad2=0, knee_stiffness_Nm_per_rad2=0, tissue_stiffness_Nm_per_rad2=0,
+                                hip_damping_Nms_per_rad3=0, knee_damping_Nms_per_rad3=0, tissue_damping_Nms_per_rad3=0)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "reading, kwargs, pooled_range",
+    [
+        # tau_r as eq. 43's inverse dynamics (a passive run that tracks perfectly): gentler knee crossings,
+        # the cables follow the command, but the command's sign is wrong longer.
+        ("inverse-dynamics tau_r", dict(patient_reference="inverse-dynamics"), (0.973, 0.976)),
+        # Fig. 3 unknown: no innate torque at all, or the knee's threshold at full extension (0 deg).
+        ("no innate torque", dict(innate=_NO_INNATE), (0.976, 0.979)),
+        ("knee threshold 0 deg", dict(innate=InnateTorqueModel(knee_range_rad=(0.0, math.radians(130.0)))), (0.976, 0.979)),
+        # The 5 % innate-torque uncertainty left out (calibration, tau_r and training).
+        ("no 5 % uncertainty", dict(innate_tolerance=0.0), (0.979, 0.982)),
+    ],
+)
+def test_readings_the_paper_leaves_open_stay_under_99_percent(reading, kwargs, pooled_range):
+    """Seed 0, about 3 s each. backend/resist/simulate.py lists these and the readings that need
+    code changes (omega_dot_d, the integrator, eq. 3's printed M11, Table 3's sign conventions...)."""
+    m = simulate(SimulationSetup(seed=0, **kwargs)).metrics
+    lo, hi = pooled_range
+    assert lo <= m["opposition_fraction"] <= hi < 0.99, (reading, m["opposition_fraction"])
+    assert m["opposition_fraction_torque_vector"] >= 0.999, reading
 
 
 @pytest.mark.parametrize(
