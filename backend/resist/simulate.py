@@ -52,7 +52,9 @@ set-up:
   flexion: every one of those losses comes right after the knee's patient
   torque turns to flexion, rising at 15-50 N m/s (it follows the passive-run
   tau_r), while 2 N force steps let the cables' knee torque fall by at most
-  0.22 N m per sample.
+  0.22 N m per sample. At none of those samples does any force within the step
+  box around f(k-1) (eq. 28) give knee-extension torque, so the distribution is
+  not the cause.
 
 Readings tried (what the paper leaves open; pooled per joint, seeds 0-2 unless
 noted; none reaches 99 %):

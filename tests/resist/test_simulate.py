@@ -7,7 +7,7 @@ import pytest
 
 from backend.resist.calibration import CALIBRATION_MOTION, calibrate
 from backend.resist.controller import CableController, ConfigError
-from backend.resist.force_distribution import LimitsError
+from backend.resist.force_distribution import LimitsError, force_bounds
 from backend.resist.simulate import OVERRIDE_NAMES, SimulationSetup, simulate
 from hardware.plants.cable_leg import GeometryError, InnateTorqueModel, ReferenceMotion, cable_jacobian
 from hardware.sim.cable_robot import CableRobotSimulator
@@ -89,7 +89,8 @@ def test_force_limit_losses_are_where_no_cable_extends_the_knee(runs):
     """Where tau_d opposes but the cables do not (seed 0): right after the knee's patient torque
     turns to flexion, which only cable 4 can oppose, and at those poses (hip flexed 15-22 deg)
     its knee moment arm is 0-5 cm against cable 3's 4.5-6.3 cm of flexion, so the cables' knee
-    torque falls by at most 0.22 N m per sample while the patient's rises at 15-50 N m/s.
+    torque falls by at most 0.22 N m per sample while the patient's rises at 15-50 N m/s. At
+    none of these samples could any force within the 2 N step box have extended the knee.
     """
     r = runs[0]
     tp, tc, td, th = r.tau_patient_Nm[:, 1], r.tau_cable_Nm[:, 1], r.tau_d_Nm[:, 1], r.tau_patient_hat_Nm[:, 1]
@@ -102,6 +103,11 @@ def test_force_limit_losses_are_where_no_cable_extends_the_knee(runs):
     assert np.all(np.degrees(r.theta_rad[limits, 0]) < -14.0)
     assert np.all(np.diff(tc)[limits - 1] > -0.23)
     assert np.max(np.diff(tp)[limits - 1]) > 0.4  # N m per 10 ms
+    # Not the distribution's choice: no force inside the step box around f(k - 1) (eqs. 28-29)
+    # gives any knee-extension torque at these samples.
+    for k, b in zip(limits, B):
+        lo, hi = force_bounds(r.forces_N[k - 1], 0.1, 100.0, 2.0)
+        assert np.sum(np.minimum(b[1] * lo, b[1] * hi)) >= 0.0, k
 
 
 def test_even_pure_torque_opposition_keeps_the_knee_under_99_percent():
