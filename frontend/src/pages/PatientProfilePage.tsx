@@ -6,6 +6,7 @@ import type { Patient } from '../api/recordTypes';
 import { useUser } from '../auth/AuthContext';
 import { canEditPatients, canStartSessions, isAdmin } from '../auth/roles';
 import { Alert, Card } from '../components/Card';
+import { CableCalibrationCard } from '../components/calibration/CableCalibrationCard';
 import { AnthropometricsForm } from '../components/records/AnthropometricsForm';
 import { AssignmentsEditor, StaffIds } from '../components/records/AssignmentsEditor';
 import { LimitsForm } from '../components/records/LimitsForm';
@@ -164,6 +165,7 @@ export function PatientProfilePage() {
           </Card>
         </div>
       </div>
+      <CableCalibrationCard patientId={patient.id} />
     </>
   );
 }
