@@ -97,9 +97,20 @@ def test_calibration_on_the_device_fits_tau_m_and_the_next_active_session_uses_i
     failed, _ = _wait_finished(backend, second["id"])
     assert failed["status"] == "failed" and "stopped by user" in failed["error"] and failed["fit"] is None, failed
 
+    # So does an e-stopped one; the device stays latched until re-armed.
+    r = backend.client.post(_calibrations(backend), json={"device_id": "cable-1"})
+    assert r.status_code == 202, r.text
+    third = r.json()
+    time.sleep(1.0)
+    assert backend.client.post(f"/api/sessions/{third['session_id']}/estop").status_code == 200
+    failed, _ = _wait_finished(backend, third["id"])
+    assert failed["status"] == "failed" and "estopped" in failed["error"] and failed["fit"] is None, failed
+    assert backend.client.post(_calibrations(backend), json={"device_id": "cable-1"}).status_code == 409  # latched
+    assert backend.client.post("/api/devices/cable-1/rearm").status_code == 200
+
     history = backend.client.get(_calibrations(backend)).json()
-    assert [c["id"] for c in history] == [second["id"], started["id"]]  # newest first
-    assert "series" not in (history[1]["result"] or {}) and history[1]["held_out_rms_Nm"] == done["held_out_rms_Nm"]
+    assert [c["id"] for c in history] == [third["id"], second["id"], started["id"]]  # newest first
+    assert "series" not in (history[2]["result"] or {}) and history[2]["held_out_rms_Nm"] == done["held_out_rms_Nm"]
 
     r = backend.client.post("/api/sessions", json={"patient_id": backend.patient_id, "device_id": "cable-1",
                                                    "mode": "active-resistive"})
@@ -113,7 +124,7 @@ def test_calibration_on_the_device_fits_tau_m_and_the_next_active_session_uses_i
     # Exactly one create entry per run; reads are audited.
     admin = backend.login("admin")
     entries = admin.get("/api/audit", params={"action": "patient.calibration.create", "patient_id": backend.patient_id}).json()["entries"]
-    assert sorted(int(e["target_id"]) for e in entries) == sorted([started["id"], second["id"]])
+    assert sorted(int(e["target_id"]) for e in entries) == sorted([started["id"], second["id"], third["id"]])
     reads = admin.get("/api/audit", params={"action": "patient.calibration.read", "patient_id": backend.patient_id}).json()
     assert reads["total"] >= 3
 
@@ -130,8 +141,16 @@ def test_a_session_without_calibration_says_so(backend, start_device):
     backend.client.post(f"/api/sessions/{r.json()['id']}/stop")
 
 
-def test_calibration_is_refused_on_a_device_that_is_no_cable_robot(backend, start_device):
+def test_calibration_is_refused_before_motion_on_a_device_that_is_no_cable_robot_or_outside_the_patients_range(
+        backend, start_device):
     start_device("rig-1", kind="pneumatic")
     r = backend.client.post(_calibrations(backend), json={"device_id": "rig-1"})
     assert r.status_code == 409 and "not a cable robot" in r.json()["detail"], r.text
+    cable = start_device("cable-1", kind="cable")
+    limits = backend.client.get(f"/api/patients/{backend.patient_id}").json()["limits"]
+    limits["rom_deg"]["hip"] = [-20.0, 40.0]  # the manoeuvre flexes the hip to 60 deg
+    assert backend.client.put(f"/api/patients/{backend.patient_id}/limits", json=limits).status_code == 200
+    r = backend.client.post(_calibrations(backend), json={"device_id": "cable-1"})
+    assert r.status_code == 422 and "range of motion" in r.json()["detail"][0]["msg"], r.text
     assert backend.client.get(_calibrations(backend)).json() == []
+    assert cable.status.commands_applied == 0 and cable.plant._relax_until_s is None  # nothing moved, nobody asked
