@@ -30,6 +30,7 @@ DOMAIN_COMMANDS = (
     ("assist", "backend.assist.cli", "design fuzzy output-feedback assistance for the knee exoskeleton (seed 000)"),
     ("identify", "backend.identification.cli", "identify a patient's leg impedance (seed 003)"),
     ("resist", "backend.resist.cli", "simulate active-resistive training on the cable robot (seed 001)"),
+    ("calibration", "backend.calibration.cli", "fit the cable robot's innate joint torques from a calibration (seed 001)"),
 )
 
 

@@ -73,7 +73,7 @@ def test_the_fit_follows_the_true_tau_m_on_held_out_motion(relaxed_frames):
     assert a.held_out_rms_Nm[1] == pytest.approx(float(np.sqrt(np.mean((a.tau_m_fit_Nm[held, 1] - a.tau_m_Nm[held, 1]) ** 2))))
     # eq. 17 inverted recovers the simulator's tau_m sample by sample (same model: exact).
     k = 5 + np.arange(2000)
-    assert np.max(np.abs(a.tau_m_Nm - f.true_tau_m[k])) < 1e-9
+    assert np.max(np.abs(a.tau_m_Nm - f.true_tau_m_Nm[k])) < 1e-9
 
 
 def test_a_patient_who_does_not_relax_spoils_the_fit(relaxed_frames, effort_frames):
