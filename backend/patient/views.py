@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter, Depends, HTTPException, Query, Request
+from fastapi import APIRouter, Depends, HTTPException, Query, Request, Response
+from pydantic import TypeAdapter
 from sqlalchemy.orm import Session
 
 from backend.audit.service import record
@@ -38,6 +39,15 @@ carers = require_role("admin", "therapist")
 admin_only = require_role("admin")
 
 
+_SUMMARIES = TypeAdapter(list[PatientSummary])
+
+
+def _json(body: bytes | str) -> Response:
+    # The two busiest routes serialise their models themselves: given the models,
+    # FastAPI would validate them once more against response_model first.
+    return Response(body, media_type="application/json")
+
+
 def _patient(db: Session, user: User, patient_id: int, *, treat: bool = False) -> Patient:
     try:
         return visible_patient(db, user=user, patient_id=patient_id, treat=treat)
@@ -49,7 +59,7 @@ def _patient(db: Session, user: User, patient_id: int, *, treat: bool = False) -
 def list_route(request: Request, q: str | None = Query(default=None, max_length=100), db: Session = Depends(get_db), user: User = Depends(anyone)):
     summaries = list_patients(db, user=user, query=q)
     record(db, action="patient.list", actor=user, target_type="patient", ip=client_ip(request))
-    return summaries
+    return _json(_SUMMARIES.dump_json(summaries))
 
 
 @router.post("", status_code=201, response_model=PatientRead)
@@ -64,7 +74,7 @@ def read_route(patient_id: PathId, request: Request, db: Session = Depends(get_d
     patient = _patient(db, user, patient_id)
     found = read_model(db, patient)  # before the audit entry's commit: one transaction
     record(db, action="patient.read", actor=user, target_type="patient", target_id=patient.id, patient_id=patient.id, ip=client_ip(request))
-    return found
+    return _json(found.model_dump_json())
 
 
 @router.patch("/{patient_id}", response_model=PatientRead, responses={404: {}})
