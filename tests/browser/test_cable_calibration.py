@@ -60,6 +60,15 @@ def test_calibrate_the_cable_robot_from_the_patient_page(backend, device_process
     rows = backend.client.get(f"/api/patients/{pid}/cable-calibrations").json()
     assert rows[0]["status"] == "done" and f"{rows[0]['held_out_rms_Nm']['knee']:.3f}" == knee.split()[0]
 
+    # The next active session uses it, and its live page says which.
+    r = backend.client.post("/api/sessions", json={"patient_id": pid, "device_id": "cable-1", "mode": "active-resistive"})
+    assert r.status_code == 201, r.text
+    session = r.json()
+    assert session["calibration_id"] == rows[0]["id"]
+    page.goto(backend.url + f"/session/{session['id']}")
+    playwright.expect(page.get_by_test_id("calib-note")).to_contain_text(f"τm calibration #{rows[0]['id']}", timeout=15_000)
+    backend.client.post(f"/api/sessions/{session['id']}/stop")
+
     # A viewer of the patient reads the calibration and has nothing to start it with.
     admin = backend.login("admin")
     ids = backend.user_ids

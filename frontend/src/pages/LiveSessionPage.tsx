@@ -12,6 +12,7 @@ import { LiveChart } from '../components/LiveChart';
 import { PatientLink } from '../components/records/PatientLink';
 import { LiveGainsCard } from '../components/stability/LiveGainsCard';
 import { Leg3DView } from '../components/cable/Leg3DView';
+import { CalibrationNote } from '../components/calibration/CalibrationNote';
 import { SessionStateBadge, StatusBadge, type Tone } from '../components/StatusBadge';
 import { RollingChannelBuffer } from '../lib/channelBuffer';
 import { chartsFor } from '../lib/channels';
@@ -336,6 +337,7 @@ export function LiveSessionPage() {
           <EmgLiveCharts emg={emg} channels={emgChannels} frozen={frozen} />
         </Card>
       )}
+      {kind === 'cable' && session && <CalibrationNote session={session} />}
       {kind === 'cable' && session && <Leg3DView sessionId={session.id} />}
       {session && running && mayStop && kind === 'pneumatic' && session.gains && (
         <LiveGainsCard key={session.id} session={session as SessionRead & { gains: Gains }} onApplied={acceptSession} />

@@ -13,6 +13,8 @@ import { StatusBadge, type Tone } from '../StatusBadge';
 import '../../styles/identification.css';
 import '../../styles/calibration.css';
 
+const radToDeg = (rad: number) => (rad * 180) / Math.PI;
+
 /** Polling period of a running calibration (the bar moves smoothly over 20 s). */
 const POLL_MS = 500;
 
@@ -136,6 +138,11 @@ function Result({ row }: { row: CableCalibration }) {
       <p className="muted">
         Fitted on the first {r.held_out_from_s.toFixed(1)} s of the {r.duration_s.toFixed(0)} s manoeuvre ({r.n_training} samples),
         checked on the last {(r.duration_s - r.held_out_from_s).toFixed(1)} s ({r.n_held_out} samples).
+        {r.tracking_rms_rad && (
+          <> Passive tracking of the manoeuvre (RMS): hip {radToDeg(r.tracking_rms_rad.hip).toFixed(1)}°, knee{' '}
+            {radToDeg(r.tracking_rms_rad.knee).toFixed(1)}°.</>
+        )}{' '}
+        {row.relax && (row.relax.asked ? 'The device confirmed the patient was asked to relax.' : row.relax.how)}
       </p>
       {knee && (
         <>
