@@ -144,6 +144,10 @@ def test_a_session_without_calibration_says_so(backend, start_device):
 def test_calibration_is_refused_before_motion_on_a_device_that_is_no_cable_robot_or_outside_the_patients_range(
         backend, start_device):
     start_device("rig-1", kind="pneumatic")
+    # Another therapist's patient does not exist for this one (nothing is started, nothing told).
+    other = backend.login("therapist2")
+    assert other.post(_calibrations(backend), json={"device_id": "cable-1"}).status_code == 404
+    assert other.get(_calibrations(backend)).status_code == 404
     r = backend.client.post(_calibrations(backend), json={"device_id": "rig-1"})
     assert r.status_code == 409 and "not a cable robot" in r.json()["detail"], r.text
     cable = start_device("cable-1", kind="cable")
