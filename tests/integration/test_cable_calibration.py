@@ -81,7 +81,8 @@ def test_calibration_on_the_device_fits_tau_m_and_the_next_active_session_uses_i
     rms_true = np.sqrt(np.mean(true**2, axis=0))
     rms_error = np.sqrt(np.mean((predicted - true) ** 2, axis=0))
     print(f"held-out tau_m: true RMS {rms_true} N m, fit error vs truth {rms_error} N m, "
-          f"vs measured {done['held_out_rms_Nm']} N m")
+          f"vs measured {done['held_out_rms_Nm']} N m; passive tracking RMS {result['tracking_rms_rad']} rad; "
+          f"fit in the compute pool {result['fit_s']} s")
     assert rms_true[1] > 0.1  # the knee meets its stiff end on the held-out cycles
     assert rms_error[1] < 0.15 * rms_true[1] and rms_error[0] < 0.05
     assert done["held_out_rms_Nm"]["knee"] < 0.15 * rms_true[1]
