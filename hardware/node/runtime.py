@@ -287,7 +287,8 @@ class DeviceNode:
                 last_command_at = st.last_command_monotonic
                 # "No valid command for 3 periods", measured on the clock from the last one.
                 tripped = last_command_at is None or now - last_command_at >= watchdog_s - 1e-4 * period
-                if tripped and not st.watchdog_tripped:
+                newly_tripped = tripped and not st.watchdog_tripped
+                if newly_tripped:
                     st.events.append((now, "watchdog"))
                 st.watchdog_tripped = tripped
                 safe = tripped or st.estop_latched or self._latest_command is None
@@ -299,6 +300,10 @@ class DeviceNode:
                 if command is not None:
                     st.commands_applied += 1
                 st.ticks += 1
+            if newly_tripped:
+                # The owner is gone: the next session numbers its commands from 1 again,
+                # which the old sequence would reject as reordered for as many periods.
+                self.command_validator.reset_sequence()
             self.plant.write(command)
             self.plant.advance(period)
             if self._emg_pub is not None and self.status.ticks % self._emg_every == 0:

@@ -89,38 +89,40 @@ def test_calibration_on_the_device_fits_tau_m_and_the_next_active_session_uses_i
     # The patient stayed relaxed: tau_m measured = eq. 17 explains tau_net to the 5 % tolerance.
     assert done["held_out_rms_Nm"]["hip"] < 0.05
 
-    # A stopped run stores a failed calibration (no fit) and the sessions keep the last good one.
-    r = backend.client.post(_calibrations(backend), json={"device_id": "cable-1"})
-    assert r.status_code == 202, r.text
-    second = r.json()
-    time.sleep(1.0)
-    assert backend.client.post(f"/api/sessions/{second['session_id']}/stop").status_code == 200
-    failed, _ = _wait_finished(backend, second["id"])
-    assert failed["status"] == "failed" and "stopped by user" in failed["error"] and failed["fit"] is None, failed
+    # The next active session uses it ...
+    r = backend.client.post("/api/sessions", json={"patient_id": backend.patient_id, "device_id": "cable-1",
+                                                   "mode": "active-resistive"})
+    assert r.status_code == 201, r.text
+    active = r.json()
+    assert active["calibration_id"] == started["id"]
+    time.sleep(0.5)
+    backend.client.post(f"/api/sessions/{active['id']}/stop")
+    assert backend.client.get(f"/api/sessions/{active['id']}").json()["calibration_id"] == started["id"]
+    # ... and drives the robot: the device applied its commands (a session after a long one
+    # numbers its commands from 1 again; the node takes them once the old owner is gone).
+    time.sleep(0.5)
+    flags = [int(f.flags) for f, _ in open_recording(backend.data_dir / "recordings" / f"{active['id']}.mcap").frames("state")]
+    assert sum(1 for v in flags if v & 8) > 25, flags
 
-    # So does an e-stopped one; the device stays latched until re-armed.
-    r = backend.client.post(_calibrations(backend), json={"device_id": "cable-1"})
-    assert r.status_code == 202, r.text
-    third = r.json()
-    time.sleep(1.0)
-    assert backend.client.post(f"/api/sessions/{third['session_id']}/estop").status_code == 200
-    failed, _ = _wait_finished(backend, third["id"])
-    assert failed["status"] == "failed" and "estopped" in failed["error"] and failed["fit"] is None, failed
+    # A stopped run stores a failed calibration (no fit), and so does an e-stopped one (the device
+    # then stays latched until re-armed). Both stop early: the simulated leg is lightly damped
+    # (Table 2: C = 0.2 N m s/rad) and, limp in the safe state, swings for seconds from where it was.
+    runs = []
+    for action, reason in (("stop", "stopped by user"), ("estop", "estopped")):
+        r = backend.client.post(_calibrations(backend), json={"device_id": "cable-1"})
+        assert r.status_code == 202, r.text
+        runs.append(r.json())
+        time.sleep(0.3)
+        assert backend.client.post(f"/api/sessions/{runs[-1]['session_id']}/{action}").status_code == 200
+        failed, _ = _wait_finished(backend, runs[-1]["id"])
+        assert failed["status"] == "failed" and reason in failed["error"] and failed["fit"] is None, failed
+    second, third = runs
     assert backend.client.post(_calibrations(backend), json={"device_id": "cable-1"}).status_code == 409  # latched
     assert backend.client.post("/api/devices/cable-1/rearm").status_code == 200
 
     history = backend.client.get(_calibrations(backend)).json()
     assert [c["id"] for c in history] == [third["id"], second["id"], started["id"]]  # newest first
     assert "series" not in (history[2]["result"] or {}) and history[2]["held_out_rms_Nm"] == done["held_out_rms_Nm"]
-
-    r = backend.client.post("/api/sessions", json={"patient_id": backend.patient_id, "device_id": "cable-1",
-                                                   "mode": "active-resistive"})
-    assert r.status_code == 201, r.text
-    active = r.json()
-    assert active["calibration_id"] == started["id"]
-    time.sleep(1.0)
-    backend.client.post(f"/api/sessions/{active['id']}/stop")
-    assert backend.client.get(f"/api/sessions/{active['id']}").json()["calibration_id"] == started["id"]
 
     # Exactly one create entry per run; reads are audited.
     admin = backend.login("admin")
