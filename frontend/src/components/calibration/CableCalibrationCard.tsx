@@ -1,4 +1,5 @@
 import { useEffect, useMemo, useState } from 'react';
+import { Link } from 'react-router-dom';
 import { calibrations, type CableCalibration } from '../../api/calibration';
 import { api, errorMessage } from '../../api/client';
 import { useUser } from '../../auth/AuthContext';
@@ -94,6 +95,9 @@ function Progress({ row }: { row: CableCalibration }) {
           data-testid="calib-estop">
           E-STOP
         </Button>
+        {sessionId && (
+          <Link to={`/session/${encodeURIComponent(sessionId)}`} data-testid="calib-live-link">Watch it live</Link>
+        )}
         <span className="muted">A stopped run stores no fit.</span>
       </div>
       {error && <Alert tone="danger" title="Could not stop the run">{error}</Alert>}
