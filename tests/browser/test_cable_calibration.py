@@ -31,6 +31,11 @@ def test_calibrate_the_cable_robot_from_the_patient_page(backend, device_process
     playwright.expect(page.get_by_test_id("calib-progress-text")).to_contain_text("Moving the leg", timeout=10_000)
     playwright.expect(page.get_by_test_id("calib-live-link")).to_be_visible()  # the manoeuvre is a session like any
     playwright.expect(page.get_by_test_id("calib-stop")).to_be_enabled()
+    page.get_by_test_id("calib-live-link").click()
+    playwright.expect(page.get_by_test_id("calib-note")).to_contain_text("calibration manoeuvre", timeout=15_000)
+    playwright.expect(page.get_by_test_id("session-state")).to_have_text("running")
+    page.go_back()
+    playwright.expect(page.get_by_test_id("calib-progress-bar")).to_be_visible(timeout=10_000)
     bar = page.get_by_test_id("calib-progress-bar")
     page.wait_for_timeout(3000)
     early = int(bar.get_attribute("aria-valuenow") or 0)
