@@ -1,12 +1,16 @@
 """Patient list and profile endpoints under a loopback load, on SQLite and PostgreSQL.
 
     python -m bench.records_load [--rate 200] [--duration-s 60] [--db sqlite,postgresql]
+                                 [--warmup-s 2] [--timeline FILE]
 
 For each database: a backend process (uvicorn, as `rehab serve` runs it), one
 therapist with 50 patients, then an open-loop load of ``--rate`` requests per
 second for ``--duration-s`` (half `GET /api/patients`, half
 `GET /api/patients/{id}`, each one audited, so every request also writes).
-Prints p50, p99 and errors per database.  Target: p99 < 50 ms, 0 errors.
+After ``--warmup-s`` of the same load, not counted, prints p50, p99, errors and
+the backend's CPU time per request for each database.  Target: p99 < 50 ms,
+0 errors.  The load generator shares the machine: on a 2-core machine, run it
+when nothing else is busy.
 """
 
 from __future__ import annotations
@@ -62,8 +66,9 @@ class _Connection:
         return status
 
 
-async def _load(url: str, cookie: dict, patient_ids: list[int], rate: float, duration_s: float) -> dict:
+async def _load(url: str, cookie: dict, patient_ids: list[int], rate: float, duration_s: float, timeline_path: str = "") -> dict:
     latencies: list[float] = []
+    timeline: list[tuple[float, float]] = []
     errors: dict[str, int] = {}
     rng = random.Random(0)
     host, port = url.split("//")[1].split(":")
@@ -81,6 +86,7 @@ async def _load(url: str, cookie: dict, patient_ids: list[int], rate: float, dur
         except (OSError, asyncio.TimeoutError, asyncio.IncompleteReadError, ValueError, IndexError) as exc:
             errors[type(exc).__name__] = errors.get(type(exc).__name__, 0) + 1
         latencies.append(time.perf_counter() - started)
+        timeline.append((started, time.perf_counter() - started))
 
     tasks = []
     t0 = time.perf_counter()
@@ -98,6 +104,8 @@ async def _load(url: str, cookie: dict, patient_ids: list[int], rate: float, dur
         if conn.writer is not None:
             conn.writer.close()
     lat = np.asarray(latencies) * 1e3
+    if timeline_path:
+        Path(timeline_path).write_text("".join(f"{a - t0:.4f} {b * 1e3:.2f}\n" for a, b in timeline))
     return {
         "requests": n,
         "achieved_rate_per_s": round(n / elapsed, 1),
@@ -114,7 +122,7 @@ def _cpu_s(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def _run_one(database: str, rate: float, duration_s: float) -> dict:
+def _run_one(database: str, rate: float, duration_s: float, warmup_s: float, timeline_path: str) -> dict:
     from tests.conftest import Backend
 
     pg = None
@@ -135,8 +143,12 @@ def _run_one(database: str, rate: float, duration_s: float) -> dict:
             )
             ids.append(r.json()["id"])
         cookie = dict(backend.client.cookies)
+        if warmup_s > 0:
+            # Not measured: the first requests fill the connection pool, the
+            # statement caches and PostgreSQL's prepared statements.
+            asyncio.run(_load(backend.url, cookie, ids, rate, warmup_s))
         cpu_before = _cpu_s(backend.process.pid)
-        result = asyncio.run(_load(backend.url, cookie, ids, rate, duration_s))
+        result = asyncio.run(_load(backend.url, cookie, ids, rate, duration_s, timeline_path.replace("{db}", database)))
         result["server_cpu_ms_per_request"] = round((_cpu_s(backend.process.pid) - cpu_before) / result["requests"] * 1e3, 2)
     finally:
         backend.close()
@@ -150,14 +162,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--rate", type=float, default=200.0)
     parser.add_argument("--duration-s", type=float, default=60.0)
     parser.add_argument("--db", default="sqlite,postgresql")
+    parser.add_argument("--warmup-s", type=float, default=2.0, help="load before the measured run, not counted")
+    parser.add_argument("--timeline", default="", help="write 'start_s latency_ms' per request to this file ({db} = database)")
     args = parser.parse_args(argv)
-    runs = [_run_one(db.strip(), args.rate, args.duration_s) for db in args.db.split(",")]
+    runs = [_run_one(db.strip(), args.rate, args.duration_s, args.warmup_s, args.timeline) for db in args.db.split(",")]
     result = {
         "benchmark": "records_load",
         "when_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
         "machine": f"{platform.machine()} {os.cpu_count()} cores, Python {platform.python_version()}",
         "rate_per_s": args.rate,
         "duration_s": args.duration_s,
+        "warmup_s": args.warmup_s,
         "runs": runs,
         "targets": {"p99_ms": 50, "errors": 0},
         "meets_targets": all(r["p99_ms"] < 50 and not r["errors"] for r in runs),
