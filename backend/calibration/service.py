@@ -59,6 +59,9 @@ COMPLETE_REASON = "calibration manoeuvre complete"
 #: backend (restarted mid-run): it is marked failed when next read.
 STALE_AFTER_S = DURATION_S + 300.0
 RELAX_TIMEOUT_S = 2.0
+#: Longest the manoeuvre may take beyond its duration (slow start, late telemetry).
+TELEMETRY_GRACE_S = 15.0
+NO_PROGRESS_REASON = "calibration: the session's telemetry stopped progressing"
 POLL_INTERVAL_S = 0.1
 
 
@@ -265,12 +268,18 @@ async def supervise(*, calibration_id: int, session, pool, db_factory, progress:
     """
     runner = session.runner
     result = fit = None
+    # The loop's own time comes with its telemetry; should that stop coming, the wall
+    # clock ends the run (as a failure) rather than leave the robot holding the leg.
+    give_up = time.monotonic() + duration_s + TELEMETRY_GRACE_S
     try:
         while not runner.state.finished:
             t_s = _latest_t_s(session)
             progress.update(calibration_id, t_s=t_s)
             if t_s >= duration_s:
                 runner.request_stop(COMPLETE_REASON)
+                break
+            if time.monotonic() > give_up:
+                runner.request_stop(NO_PROGRESS_REASON)
                 break
             await asyncio.sleep(POLL_INTERVAL_S)
         # After the join the recorder has closed the file (SessionProcess._read_status).

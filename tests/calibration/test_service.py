@@ -1,11 +1,14 @@
-"""Storage, progress, the relax hint and the fit job of backend/calibration/service.py."""
+"""Storage, progress, the relax hint, the fit job and the supervision of a run (backend/calibration/service.py)."""
 
 from __future__ import annotations
 
+import asyncio
+import enum
 import json
 from datetime import date, timedelta
 from types import SimpleNamespace
 
+import numpy as np
 import pytest
 
 from backend.calibration import service
@@ -130,3 +133,127 @@ def test_the_fit_job_says_why_a_recording_cannot_be_fitted(tmp_path):
 def test_the_table_is_in_the_migrations(db):
     s, _ = db
     assert s.query(CableCalibration).count() == 0
+
+
+# -- supervise: the run's end decides between a fit and a failure ----------------------
+
+
+class _State(str, enum.Enum):
+    RUNNING = "running"
+    STOPPED = "stopped"
+    FAULTED = "faulted"
+
+    @property
+    def finished(self):
+        return self is not _State.RUNNING
+
+
+class _Buffer:
+    def __init__(self):
+        self.t_s, self.total = 0.0, 0
+
+    def since(self, cursor):
+        return np.array([[self.t_s]]) if self.total else np.zeros((0, 1)), self.total
+
+
+class _Runner:
+    """A session's loop: time advances by ``step_s`` each poll until stopped (or it faults at ``fault_at_s``)."""
+
+    def __init__(self, buffer, step_s=0.5, fault_at_s=None):
+        self.telemetry, self.step_s, self.fault_at_s = buffer, step_s, fault_at_s
+        self.state, self.stop_reason, self.stops = _State.RUNNING, None, []
+
+    @property
+    def advancing(self):
+        return self.state is _State.RUNNING
+
+    def tick(self):
+        if self.advancing:
+            self.telemetry.t_s += self.step_s
+            self.telemetry.total += 1
+            if self.fault_at_s is not None and self.telemetry.t_s >= self.fault_at_s:
+                self.state, self.stop_reason = _State.FAULTED, "knee angle 140 deg outside the patient's range"
+
+    def request_stop(self, reason):
+        self.stops.append(reason)
+        self.state, self.stop_reason = _State.STOPPED, reason
+
+    def join(self, timeout=None):
+        pass
+
+
+class _Pool:
+    def __init__(self):
+        self.jobs = []
+
+    async def run(self, fn, *args):
+        self.jobs.append((fn, args))
+        return {"fit": {"n": 1}, "result": {"held_out_rms_Nm": {"hip": 0.0, "knee": 0.02}}}
+
+
+def _supervise(database, calibration_id, runner, monkeypatch, duration_s=2.0):
+    session = SimpleNamespace(runner=runner, recording_path="r.mcap", period_s=0.01)
+    pool, progress = _Pool(), service.CalibrationProgress()
+    progress.start(calibration_id, session_id="sid", duration_s=duration_s)
+    monkeypatch.setattr(service, "POLL_INTERVAL_S", 0.001)
+    real_latest = service._latest_t_s
+
+    def latest(s):  # each poll lets the fake loop run on
+        s.runner.tick()
+        return real_latest(s)
+
+    monkeypatch.setattr(service, "_latest_t_s", latest)
+    asyncio.run(service.supervise(calibration_id=calibration_id, session=session, pool=pool, db_factory=database,
+                                  progress=progress, duration_s=duration_s))
+    assert progress.get(calibration_id) is None  # progress ends with the run
+    return pool
+
+
+@pytest.fixture
+def database(db, tmp_path):
+    s, ids = db
+    return SimpleNamespace(session=lambda: _Same(s)), s, ids
+
+
+class _Same:
+    """The test's session as a context manager that does not close it."""
+
+    def __init__(self, s):
+        self.s = s
+
+    def __enter__(self):
+        return self.s
+
+    def __exit__(self, *exc):
+        return False
+
+
+def test_a_manoeuvre_that_reaches_its_end_is_stopped_normally_and_fitted(database, monkeypatch):
+    factory, s, ids = database
+    row = _row(s, ids)
+    runner = _Runner(_Buffer())
+    pool = _supervise(factory, row.id, runner, monkeypatch)
+    s.refresh(row)
+    assert runner.stops == [service.COMPLETE_REASON]
+    assert pool.jobs and pool.jobs[0][0] is service.fit_job and pool.jobs[0][1] == ("r.mcap", 0.01, 2.0)
+    assert row.status == "done" and row.fit == {"n": 1} and "fit_s" in row.result
+
+
+def test_a_manoeuvre_that_faults_is_failed_with_the_sessions_reason_and_never_fitted(database, monkeypatch):
+    factory, s, ids = database
+    row = _row(s, ids)
+    pool = _supervise(factory, row.id, _Runner(_Buffer(), fault_at_s=1.0), monkeypatch)
+    s.refresh(row)
+    assert pool.jobs == [] and row.status == "failed" and row.fit is None
+    assert row.error == "the manoeuvre did not complete: session faulted (knee angle 140 deg outside the patient's range)"
+
+
+def test_a_session_whose_time_stops_coming_is_ended_and_failed(database, monkeypatch):
+    factory, s, ids = database
+    row = _row(s, ids)
+    monkeypatch.setattr(service, "TELEMETRY_GRACE_S", 0.05)
+    runner = _Runner(_Buffer(), step_s=0.0)
+    pool = _supervise(factory, row.id, runner, monkeypatch, duration_s=0.01)
+    s.refresh(row)
+    assert runner.stops == [service.NO_PROGRESS_REASON] and pool.jobs == []
+    assert row.status == "failed" and "telemetry stopped progressing" in row.error
