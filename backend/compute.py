@@ -22,7 +22,7 @@ from typing import Any, Callable
 
 from backend import processes
 
-__all__ = ["ComputePool", "ComputeUnavailable", "JobError", "run_for_request"]
+__all__ = ["ComputePool", "ComputeUnavailable", "JobError", "exit_with", "run_for_request"]
 
 log = logging.getLogger(__name__)
 
@@ -53,17 +53,16 @@ def _alive(pid: int) -> bool:
         return True
 
 
-def _init_worker(parent_pid: int) -> None:
-    # Analyses wait for a free core; the web process, the session loops and the
-    # device nodes do not wait for them.
-    try:
-        os.nice(5)
-    except OSError:
-        pass
+def exit_with(parent_pid: int) -> None:
+    """Exit this process (at once, ``os._exit``) within a second of ``parent_pid`` ending.
 
-    # A worker's parent is the fork server, not the web process: nothing tells it
-    # when the web process is gone (killed, or exited before the pool's shutdown
-    # reached it), so it watches for itself rather than linger with its memory.
+    For processes made by a fork server (the compute workers, the progress
+    manager): their parent is the fork server, not the web process, so nothing
+    tells them when the web process is gone (killed, or exited before its
+    shutdown reached them); they watch for themselves rather than linger with
+    their memory.
+    """
+
     def watch() -> None:
         while True:
             time.sleep(1.0)
@@ -71,6 +70,16 @@ def _init_worker(parent_pid: int) -> None:
                 os._exit(0)
 
     threading.Thread(target=watch, name="parent-watch", daemon=True).start()
+
+
+def _init_worker(parent_pid: int) -> None:
+    # Analyses wait for a free core; the web process, the session loops and the
+    # device nodes do not wait for them.
+    try:
+        os.nice(5)
+    except OSError:
+        pass
+    exit_with(parent_pid)
 
 
 def _warm() -> int:

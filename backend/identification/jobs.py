@@ -13,10 +13,14 @@ from __future__ import annotations
 
 import asyncio
 import multiprocessing
+import os
 import queue as queue_module
 import threading
 import time
+from multiprocessing.managers import SyncManager
 from typing import Any
+
+from backend.compute import exit_with
 
 __all__ = ["ProgressRegistry", "registry_of", "progress_queue", "relay", "LIVE_WINDOW_POINTS"]
 
@@ -106,7 +110,10 @@ def progress_queue():
     with _manager_lock:
         if _manager is None:
             # forkserver like the compute pool: the web process has threads a fork would copy mid-state.
-            _manager = multiprocessing.get_context("forkserver").Manager()
+            # It watches the web process, so a killed backend does not leave it behind.
+            manager = SyncManager(ctx=multiprocessing.get_context("forkserver"))
+            manager.start(exit_with, (os.getpid(),))
+            _manager = manager
         return _manager.Queue()
 
 
