@@ -33,10 +33,13 @@ def test_session_actions_are_audited_once_and_logs_hold_no_secrets(backend, star
     timeline = backend.client.get(f"/api/patients/{backend.patient_id}/timeline").json()
     assert [t["session_id"] for t in timeline if t["kind"] == "session"] == [s2["id"], s["id"]]
     assert backend.client.get(f"/api/sessions/{s['id']}").json()["state"] == "stopped"
-    log = backend.log_text()
+    # The access log line is written once the response has gone out: wait for it.
+    deadline = time.monotonic() + 5.0
+    while "GET /api/sessions/{session_id}" not in (log := backend.log_text()) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert "GET /api/sessions/{session_id}" in log  # the access log is there, as route templates
     for secret in (PASSWORD, "Test Patient", "1970-05-01", *[c.cookies.get("rehab_session") for c in (backend.client, admin)]):
         assert secret not in log, secret
-    assert "GET /api/sessions/{session_id}" in log  # the access log is there, as route templates
 
 
 def test_a_sessions_stroke_is_the_patients_narrowed_to_the_device(backend, start_device):
