@@ -7,6 +7,7 @@ device registry and the session manager, and closes them in reverse order.
 
 from __future__ import annotations
 
+import gc
 import logging
 import time
 from contextlib import asynccontextmanager
@@ -105,6 +106,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.state.background_tasks = set()  # fits in the compute pool, held until they end
         app.state.compute = ComputePool(workers=settings.compute_workers)
         app.state.compute.start()
+        # What exists now (the imported stack: numpy, scipy, zenoh, SQLAlchemy,
+        # FastAPI) lives as long as the process: keep it out of the collector's
+        # full passes, which took 110-140 ms each and stalled every request.
+        gc.collect()
+        gc.freeze()
         log.info("backend up: site %s, zenoh %s %s", settings.site, settings.zenoh_mode, settings.zenoh_listen)
         try:
             yield

@@ -42,10 +42,12 @@ def _sqlite_pragmas(dbapi_connection, _record) -> None:
 # the worker threads wait for one: a deadlock until pool_timeout. The web app
 # therefore admits at most REQUEST_SESSIONS requests with a database session at
 # a time (``Database.request_slots``, waited for in the event loop, not in a
-# thread), fewer than the pool holds; the rest are for the recorder, the session
-# manager and the background jobs.
-_POOL = {"pool_size": 20, "max_overflow": 40, "pool_timeout": 10}
-REQUEST_SESSIONS = 48
+# thread), fewer than the pool keeps open; the rest are for the recorder, the
+# session manager and the background jobs. The pool keeps them all open: beyond
+# pool_size, SQLAlchemy closes a connection when it comes back, and under a
+# burst PostgreSQL then spent its time opening and closing connections.
+REQUEST_SESSIONS = 32
+_POOL = {"pool_size": REQUEST_SESSIONS + 8, "max_overflow": 20, "pool_timeout": 10}
 
 
 def make_engine(url: str) -> Engine:
