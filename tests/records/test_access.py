@@ -47,6 +47,7 @@ POLICY: dict[tuple[str, str], set[str] | None] = {
     ("GET", "/api/devices"): ALL,
     ("GET", "/api/devices/{device_id}"): ALL,
     ("GET", "/api/viewer3d"): ALL,
+    ("GET", "/api/viewer3d/page/{path}"): ALL,  # viser's page (the relay checks the session's patient)
     ("POST", "/api/devices/{device_id}/rearm"): CARERS,
     ("POST", "/api/sessions"): CARERS,
     ("GET", "/api/sessions"): ALL,
@@ -70,7 +71,7 @@ POLICY: dict[tuple[str, str], set[str] | None] = {
     ("GET", "/api/emg/compare"): ALL,
     ("GET", "/{path}"): PUBLIC,  # the SPA's files
 }
-WEBSOCKETS = {"/api/sessions/{session_id}/stream": ALL}
+WEBSOCKETS = {"/api/sessions/{session_id}/stream": ALL, "/api/viewer3d/ws/{session_id}": ALL}
 DOCS = {"/openapi.json", "/docs", "/docs/oauth2-redirect", "/redoc"}
 
 

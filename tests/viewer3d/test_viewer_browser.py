@@ -51,7 +51,7 @@ def test_the_viser_page_draws_the_live_session(backend, cable_device_process, pa
         assert time.monotonic() < deadline, f"viewer not fed: {info}"
         time.sleep(0.2)
 
-    page.goto(info["url"])  # the URL the live page's iframe gets
+    page.goto(info["direct_url"])  # the viewer process itself (the relay: tests/browser/test_leg3d_proxy.py)
     deadline = time.monotonic() + 40.0
     while _status(backend, sid)[1].get("redraws", 0) == 0:  # software WebGL on a busy machine: patience
         assert time.monotonic() < deadline, "the viewer never drew the session"

@@ -36,7 +36,7 @@ def test_the_viewer_receives_the_cable_sessions_telemetry(backend, start_device)
     assert before.status_code == 200, before.text
     info = before.json()
     port = info["port"]
-    assert info["available"] and info["running"] is False and info["url"] == f"http://127.0.0.1:{port}/"  # lazily started
+    assert info["available"] and info["running"] is False and info["direct_url"] == f"http://127.0.0.1:{port}/"  # lazily started
     assert backend.client.get("/api/viewer3d", params={"session_id": "a/b"}).status_code == 422
 
     start_device("cable-1", kind="cable")
@@ -50,7 +50,7 @@ def test_the_viewer_receives_the_cable_sessions_telemetry(backend, start_device)
     t0 = time.monotonic()
     info = _wait(fed, 30.0, "the viewer's first telemetry")
     started_s = time.monotonic() - t0
-    assert info["port"] == port and info["url"] == f"http://127.0.0.1:{port}/?websocket=ws://127.0.0.1:{port}/sessions/{sid}"
+    assert info["port"] == port and info["direct_url"] == f"http://127.0.0.1:{port}/?websocket=ws://127.0.0.1:{port}/sessions/{sid}"
     period_s = backend.client.get("/api/devices/cable-1").json()["period_s"]
     first = info["sessions"][sid]
     time.sleep(2.0)
