@@ -7,9 +7,12 @@ const POLL_MS = 1000;
 
 /**
  * The live 3-D view of the cable robot's leg and cables for one session: the
- * viser page of the backend's viewer process in an iframe (same host, the
- * viewer's own port). Thigh and shank, joints, the four anchors and cables
- * (colour and width from the tension), the reference pose ghosted.
+ * viser page in an iframe, served by the backend on this page's origin, its
+ * websocket relayed by the backend to the viewer process (which listens on
+ * loopback only) for users who may see the session's patient, so a colleague
+ * following from another machine sees it too. Thigh and shank, joints, the
+ * four anchors and cables (colour and width from the tension), the reference
+ * pose ghosted.
  *
  * Mount it on the live page of `device_kind === "cable"` sessions:
  * `{session.device_kind === 'cable' && <Leg3DView sessionId={session.id} />}`

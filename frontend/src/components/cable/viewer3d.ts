@@ -1,4 +1,5 @@
-// The 3-D view of the cable robot (a viser page served by the backend's viewer process).
+// The 3-D view of the cable robot: viser's page and its websocket, both through the backend
+// (same origin, behind the login; the viewer process itself listens on loopback only).
 import { request } from '../../api/client';
 
 /** One session's counters in the viewer process. */
@@ -13,15 +14,28 @@ export interface Viewer3DSessionStatus {
   subscribed: boolean;
 }
 
+/** The backend's relays of the view (one per open 3-D view, any user). */
+export interface Viewer3DRelays {
+  open: number;
+  opened: number;
+  refused: number;
+  too_slow: number;
+  gui_dropped: number;
+}
+
 /** `GET /api/viewer3d` */
 export interface Viewer3DInfo {
+  /** Same-origin page, `/api/viewer3d/page/?websocket=ws(s)://<this host>/api/viewer3d/ws/<id>`. */
   url: string;
+  /** The viewer process itself (loopback): for debugging on the backend machine, never for the iframe. */
+  direct_url: string;
   /** viser installed on the backend node. */
   available: boolean;
   running: boolean;
   port: number;
   viewers: number;
   sessions: Record<string, Viewer3DSessionStatus>;
+  relays: Viewer3DRelays;
 }
 
 export function fetchViewer3D(sessionId: string, signal?: AbortSignal): Promise<Viewer3DInfo> {
