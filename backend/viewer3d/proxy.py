@@ -15,16 +15,24 @@ reaches it through the web process instead:
 Back-pressure (a slow browser)
 ------------------------------
 The relay never queues frames of its own: it sends each frame from viser to the
-browser before it reads the next one.  While a browser is slow, the relay holds
-at most :data:`UPSTREAM_MAX_QUEUE` frames (the websockets client's buffer) plus
-the one being sent, and stops reading viser's socket; viser's per-client buffer
-then keeps only the newest of each scene update (its messages have redundancy
-keys: a node's new points replace its old ones), so **old scene updates are
-dropped, by viser**, and a slow browser sees fewer, fresh redraws.  A browser
-that takes no frame for :data:`SEND_STALL_S` is **closed** (1013, "try again
-later"; viser's client reconnects and gets the whole scene afresh).  The proxy
-cannot drop frames itself: they are deltas of a scene (a node is created once,
-then only its changes travel), and a dropped creation would break the view.
+browser before it reads the next one.  What the web process holds for a slow
+browser is therefore bounded: at most :data:`UPSTREAM_MAX_QUEUE` frames in the
+websockets client's buffer, the frame being sent, and uvicorn's write buffer
+(64 KiB before it stops taking more); below that, the kernel's socket buffer
+(bounded by ``net.ipv4.tcp_wmem``, 4 MiB by default).  Once those are full, the
+relay stops reading viser's socket, and viser's per-client buffer keeps only the
+newest of each scene update (its messages have redundancy keys: a node's new
+points replace its old ones): **old scene updates are dropped, by viser**.  A
+browser that takes no frame for :data:`SEND_STALL_S` is **closed** (1013, "try
+again later"; viser's client reconnects by itself and gets the whole scene
+afresh).  The proxy cannot drop frames itself: they are deltas of a scene (a
+node is created once, then only its changes travel), and a dropped creation
+would break the view.
+
+A redraw is one frame of some 0.7 kB, 25-30 a second: a browser that falls
+behind sees its view lag by up to what the kernel buffers hold (minutes at
+4 MiB) before the stall closes it.  Bounding that lag would take the browser
+socket's ``SO_SNDBUF``, which ASGI does not expose.
 
 Read-only viewers
 -----------------
@@ -86,11 +94,11 @@ WS_PATH = "/api/viewer3d/ws/"
 #: hold the viewer's updates for nobody.  Long enough for a tab in the background.
 SEND_STALL_S = 10.0
 #: Frames from viser the relay's websockets client buffers at most while the browser is
-#: slow (high-water mark; reading resumes at 1): with the frame in flight, what the web
-#: process holds per slow browser.  A redraw is one frame of a few kB.
+#: slow (high-water mark; reading resumes at 1): with the frame in flight, what the relay
+#: holds per slow browser.  A redraw is one frame of some 0.7 kB.
 UPSTREAM_MAX_QUEUE = 4
 #: Largest frame from viser the relay takes (viser's own limit is 50 MB, for renders the
-#: 3-D view never asks for; its first frame, the whole scene, is some 10 kB).
+#: 3-D view never asks for; its first frames, the whole scene, are a few kB).
 UPSTREAM_MAX_SIZE = 8 * 1024 * 1024
 #: Relays open at once at most: each costs the web process two tasks and a socket.
 MAX_RELAYS = 32

@@ -124,3 +124,4 @@ def test_the_relay_serves_those_who_may_see_the_session(backend, start_device):
           5.0, "the dropped relay's end")
     assert backend.client.get(f"/api/sessions/{sid}").json()["state"] == "running"  # the session never noticed
     backend.client.post(f"/api/sessions/{sid}/stop")
+
