@@ -204,13 +204,13 @@ async def relay_viewer(websocket: WebSocket, session_id: str) -> None:
     if not allowed:
         await _refuse(websocket, stats, first, POLICY_VIOLATION, "no such session for this user")
         return
+    if stats.open >= MAX_RELAYS:
+        await _refuse(websocket, stats, first, TRY_AGAIN_LATER, "too many 3-D views open")
+        return
     supervisor = websocket.app.state.viewer3d
     port = supervisor.bound_port if supervisor.running else None
     if port is None:
         await _refuse(websocket, stats, first, TRY_AGAIN_LATER, "the 3-D viewer is not running")
-        return
-    if stats.open >= MAX_RELAYS:
-        await _refuse(websocket, stats, first, TRY_AGAIN_LATER, "too many 3-D views open")
         return
 
     import websockets.asyncio.client

@@ -90,6 +90,9 @@ def test_a_shared_viewer_watches_the_leg_through_the_backend(backend, cable_devi
     assert ws_url in sockets
     direct = [u for u in requests + sockets if f":{port}" in u]
     assert not direct, direct
+    elsewhere = sorted({u.split("?")[0] for u in requests if not u.startswith((backend.url, "data:", "blob:"))})
+    print("requests:", sorted({u.split("?")[0] for u in requests}), "sockets:", sockets)
+    assert not elsewhere, elsewhere  # no CDN either: a clinic network may have no internet
 
     close = view.locator(".mantine-Notification-closeButton")  # the "software WebGL" notice of a GPU-less browser
     if close.count():

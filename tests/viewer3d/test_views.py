@@ -116,3 +116,12 @@ def test_the_relay_refuses_with_a_code_and_a_reason(app, session_id):
 
     relays = _client(app, "viewer").get("/api/viewer3d").json()["relays"]
     assert relays["refused"] == 8 and relays["opened"] == 0 and relays["open"] == 0
+
+
+def test_the_relay_refuses_beyond_its_limit(app, session_id):
+    from backend.viewer3d.proxy import MAX_RELAYS
+    from backend.viewer3d.views import relay_stats
+
+    relay_stats(app).open = MAX_RELAYS  # as if that many views were open
+    assert _close_of(_client(app, "therapist"), session_id)[:2] == (1013, "too many 3-D views open")
+    assert _close_of(_client(app, None), session_id)[:2] == (1008, "not logged in")  # the login comes first
