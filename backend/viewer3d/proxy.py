@@ -67,6 +67,7 @@ __all__ = [
     "UPSTREAM_MAX_QUEUE",
     "UPSTREAM_MAX_SIZE",
     "MAX_RELAYS",
+    "RECHECK_S",
     "POLICY_VIOLATION",
     "GOING_AWAY",
     "INTERNAL_ERROR",
@@ -102,6 +103,9 @@ UPSTREAM_MAX_QUEUE = 4
 UPSTREAM_MAX_SIZE = 8 * 1024 * 1024
 #: Relays open at once at most: each costs the web process two tasks and a socket.
 MAX_RELAYS = 32
+#: How often an open relay checks again that its user is still signed in and may still see
+#: the session (a logout, an expired login or a withdrawn share ends the view within this).
+RECHECK_S = 15.0
 
 # Close codes (RFC 6455): policy violation, going away, internal error, try again later.
 POLICY_VIOLATION = 1008
@@ -337,7 +341,7 @@ class ViewerEnd(Protocol):
 class RelayEnd:
     """How a relay ended: which side went first, and the close sent to the other."""
 
-    by: str  # "browser", "viewer" or "stall"
+    by: str  # "browser", "viewer", "stall" or "access"
     code: int
     reason: str
 
@@ -373,12 +377,29 @@ async def _viewer_to_browser(browser: BrowserEnd, viewer: ViewerEnd, stall_s: fl
             return RelayEnd("browser", GOING_AWAY, "the browser left")
 
 
-async def relay(browser: BrowserEnd, viewer: ViewerEnd, stats: RelayStats, *, stall_s: float = SEND_STALL_S) -> RelayEnd:
+async def _watch_access(still_allowed, recheck_s: float) -> RelayEnd:
+    while True:
+        await asyncio.sleep(recheck_s)
+        if not await still_allowed():
+            return RelayEnd("access", POLICY_VIOLATION, "signed out, or no longer allowed to see this session")
+
+
+async def relay(
+    browser: BrowserEnd,
+    viewer: ViewerEnd,
+    stats: RelayStats,
+    *,
+    stall_s: float = SEND_STALL_S,
+    still_allowed=None,
+    recheck_s: float = RECHECK_S,
+) -> RelayEnd:
     """Relay frames both ways until one side closes, then close the other.
 
     The browser's GUI changes are dropped (:func:`passes_to_viewer`); a browser
     that takes no frame for ``stall_s`` is closed with 1013 and the viewer
-    connection with 1001.  ``stats.open`` counts the relay while it runs.
+    connection with 1001; a user no longer allowed (``still_allowed``, asked
+    every ``recheck_s``) is closed with 1008.  ``stats.open`` counts the relay
+    while it runs.
 
     Parameters
     ----------
@@ -390,6 +411,10 @@ async def relay(browser: BrowserEnd, viewer: ViewerEnd, stats: RelayStats, *, st
         The app's counters.
     stall_s : float
         How long a frame may wait for the browser.
+    still_allowed : async callable returning bool, optional
+        Whether the user is still signed in and may still see the session.
+    recheck_s : float
+        How often ``still_allowed`` is asked.
 
     Returns
     -------
@@ -402,6 +427,8 @@ async def relay(browser: BrowserEnd, viewer: ViewerEnd, stats: RelayStats, *, st
         asyncio.create_task(_browser_to_viewer(browser, viewer, stats), name="viewer3d-relay-up"),
         asyncio.create_task(_viewer_to_browser(browser, viewer, stall_s), name="viewer3d-relay-down"),
     ]
+    if still_allowed is not None:
+        tasks.append(asyncio.create_task(_watch_access(still_allowed, recheck_s), name="viewer3d-relay-access"))
     end = RelayEnd("viewer", INTERNAL_ERROR, "relay failed")
     try:
         done, _pending = await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)
@@ -425,11 +452,12 @@ async def relay(browser: BrowserEnd, viewer: ViewerEnd, stats: RelayStats, *, st
     if end.by == "stall":
         stats.too_slow += 1
     stats.closes[end.by] = stats.closes.get(end.by, 0) + 1
-    # Close the other side (both, after a stall); neither close may hang the relay.
-    if end.by in ("viewer", "stall"):
+    # Close the other side (both, after a stall or a withdrawn access); neither close may hang the relay.
+    if end.by != "browser":
         await _quietly(browser.close(end.code, end.reason))
-    if end.by in ("browser", "stall"):
-        await _quietly(viewer.close(GOING_AWAY, "the browser left" if end.by == "browser" else "the browser was too slow"))
+    if end.by != "viewer":
+        why = {"browser": "the browser left", "stall": "the browser was too slow"}.get(end.by, "access withdrawn")
+        await _quietly(viewer.close(GOING_AWAY, why))
     return end
 
 

@@ -16,7 +16,8 @@ from fastapi.responses import Response
 from pydantic import BaseModel
 from starlette.concurrency import run_in_threadpool
 
-from backend.auth.dependencies import require_role, user_from_websocket
+from backend.auth.dependencies import COOKIE_NAME, require_role, user_from_websocket
+from backend.auth.service import lookup
 from backend.patient.service import PatientNotFound
 from backend.session.service import visible_session_record
 from backend.user.models import ROLES
@@ -173,6 +174,26 @@ def _may_see(app, user, session_id: str) -> bool:
     return True
 
 
+def _token(websocket: WebSocket) -> str | None:
+    auth = websocket.headers.get("authorization", "")  # as backend.auth.dependencies reads it
+    return auth[7:].strip() if auth.lower().startswith("bearer ") else websocket.cookies.get(COOKIE_NAME)
+
+
+def _still_allowed(app, token: str | None, session_id: str) -> bool:
+    """The relay's re-check: the login still live (not counted as activity) and the patient still visible."""
+    if not token:
+        return False
+    with app.state.db.session() as db:
+        found = lookup(db, token=token, policy=app.state.auth_policy, activity=False)
+        if found is None:
+            return False
+        try:
+            visible_session_record(db, user=found[0], session_id=session_id)
+        except PatientNotFound:
+            return False
+    return True
+
+
 async def _refuse(websocket: WebSocket, stats: RelayStats, subprotocol: str | None, code: int, reason: str) -> None:
     # Accepted, then closed: a close before the handshake reaches a browser as a bare
     # HTTP 403, without the code and the reason.
@@ -187,7 +208,10 @@ async def relay_viewer(websocket: WebSocket, session_id: str) -> None:
 
     Refusals close with 1008 (not logged in, an invalid id, a session whose
     patient is not the user's to see: these two are not told apart) or 1013 (the
-    viewer is not running, or too many relays are open).
+    viewer is not running, or too many relays are open).  An open relay checks
+    again every :data:`~backend.viewer3d.proxy.RECHECK_S` and closes with 1008
+    once the user signed out, the login expired or the patient is no longer
+    shared with them (watching is not activity: it keeps no login alive).
     """
     stats = relay_stats(websocket.app)
     offered = viser_subprotocols(websocket.scope.get("subprotocols"))
@@ -234,7 +258,12 @@ async def relay_viewer(websocket: WebSocket, session_id: str) -> None:
     try:
         await websocket.accept(subprotocol=viewer.subprotocol)
         log.info("3-D view relay of session %s opened for user %s (%d open)", session_id, user.id, stats.open + 1)
-        end = await relay(_Browser(websocket), viewer, stats)
+        token = _token(websocket)
+
+        async def still_allowed() -> bool:
+            return await run_in_threadpool(_still_allowed, websocket.app, token, session_id)
+
+        end = await relay(_Browser(websocket), viewer, stats, still_allowed=still_allowed)
         log.info("3-D view relay of session %s closed by the %s: %d %s (%d open)",
                  session_id, end.by, end.code, end.reason, stats.open)
     finally:

@@ -233,3 +233,29 @@ def test_a_fast_browser_gets_every_frame_in_order():
     browser = FakeBrowser()
     _run(relay(browser, FakeViewer(list(frames), code=1000), RelayStats()))
     assert browser.sent == frames and browser.closed[0] == 1000
+
+
+def test_a_withdrawn_access_ends_the_relay_on_both_sides():
+    from backend.viewer3d.proxy import POLICY_VIOLATION
+
+    answers = []
+
+    async def scenario():
+        allowed = {"now": True}
+
+        async def still_allowed():
+            answers.append(allowed["now"])
+            return allowed["now"]
+
+        browser, viewer, stats = FakeBrowser(), FakeViewer(code=None), RelayStats()
+        task = asyncio.create_task(relay(browser, viewer, stats, still_allowed=still_allowed, recheck_s=0.05))
+        await asyncio.sleep(0.2)
+        assert not task.done()  # still allowed: still open
+        allowed["now"] = False  # the patient is no longer shared, or the user signed out
+        return await task, browser, viewer, stats
+
+    end, browser, viewer, stats = _run(scenario())
+    assert answers[0] is True and answers[-1] is False
+    assert (end.by, end.code) == ("access", POLICY_VIOLATION)
+    assert browser.closed == (POLICY_VIOLATION, "signed out, or no longer allowed to see this session")
+    assert viewer.closed == (GOING_AWAY, "access withdrawn") and stats.open == 0

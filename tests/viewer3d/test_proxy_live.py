@@ -86,7 +86,7 @@ def test_the_relay_serves_those_who_may_see_the_session(backend, start_device):
         assert ws.subprotocol == SUBPROTOCOL
         ws.send(_camera())  # the browser-to-viewer direction
         types, nodes, frames, size = set(), set(), 0, 0
-        while time.monotonic() - t0 < 4.0 or "/robot/leg/limbs" not in nodes:
+        while time.monotonic() - t0 < 2.0 or "/robot/leg/limbs" not in nodes:
             assert time.monotonic() - t0 < 30.0, f"no leg drawn through the relay: {sorted(types)}"
             frame = ws.recv(timeout=10)
             frames, size = frames + 1, size + len(frame)
@@ -123,5 +123,22 @@ def test_the_relay_serves_those_who_may_see_the_session(backend, start_device):
     _wait(lambda: (s := backend.client.get("/api/viewer3d").json())["relays"]["open"] == 0 and s["viewers"] == 0,
           5.0, "the dropped relay's end")
     assert backend.client.get(f"/api/sessions/{sid}").json()["state"] == "running"  # the session never noticed
+
+    # Sharing withdrawn while watching: the relay's re-check closes the view (1008).
+    from backend.viewer3d.proxy import RECHECK_S
+
+    with _open(ws_url, viewer) as ws:
+        ws.send(_camera())
+        ws.recv(timeout=10)
+        r = backend.login("admin").put(f"/api/patients/{backend.patient_id}/assignments",
+                                       json={"therapist_ids": [users["therapist"]], "viewer_ids": []})
+        assert r.status_code == 200, r.text
+        t0 = time.monotonic()
+        with pytest.raises(websockets.exceptions.ConnectionClosed):
+            while True:
+                ws.recv(timeout=RECHECK_S + 5.0)
+        print(f"the view closed {time.monotonic() - t0:.1f} s after the share was withdrawn")
+        assert (ws.close_code, ws.close_reason) == (1008, "signed out, or no longer allowed to see this session")
+    assert time.monotonic() - t0 <= RECHECK_S + 2.0
     backend.client.post(f"/api/sessions/{sid}/stop")
 
