@@ -296,7 +296,9 @@ class _ClientView:
         self._geometry_key = None
         self._lock = threading.Lock()
         gui = client.gui
-        self.dropdown = gui.add_dropdown("Session", (NO_SESSION,), initial_value=NO_SESSION)
+        # A page opened for one session (the backend's relay, which is pinned to it)
+        # lists only that session, greyed out: it must not offer the site's others.
+        self.dropdown = gui.add_dropdown("Session", (NO_SESSION,), initial_value=NO_SESSION, disabled=requested is not None)
         self.dropdown.on_update(self._on_choice)
         self.panel = gui.add_markdown("Waiting for a cable session…")
         gui.add_markdown(
@@ -329,6 +331,8 @@ class _ClientView:
             return
         self._version = self.sessions.version
         choices = self.sessions.choices()
+        if self.requested is not None:
+            choices = [(label, sid) for label, sid in choices if sid == self.requested]
         with self._lock:
             self._labels = {label: sid for label, sid in choices}
             ids = [sid for _label, sid in choices]

@@ -73,3 +73,35 @@ def test_the_websocket_path_names_the_session():
     assert requested_session("/sessions/x?foo=1") == "x"
     for path in (None, "", "/", "/sessions", "/sessions/", "/other/x", "/sessions/a$b", "/sessions/" + "a" * 65):
         assert requested_session(path) is None
+
+
+def test_a_page_opened_for_one_session_lists_only_that_session():
+    """The relay is pinned to one session: its page must not offer the site's other sessions."""
+    from types import SimpleNamespace
+
+    from backend.viewer3d.server import _ClientView
+
+    class Handle(SimpleNamespace):
+        def on_update(self, fn):
+            self.callback = fn
+
+    class Gui:
+        def __init__(self):
+            self.handles = []
+
+        def add_dropdown(self, label, options, initial_value=None, disabled=False):
+            h = Handle(label=label, options=tuple(options), value=initial_value, disabled=disabled)
+            self.handles.append(h)
+            return h
+
+        def add_markdown(self, text):
+            return Handle(content=text)
+
+    table = SimpleNamespace(version=1, choices=lambda: [("cable-1 · aaaa · running", "aaaa"), ("cable-2 · bbbb · running", "bbbb")])
+    pinned = _ClientView(SimpleNamespace(gui=Gui()), table, 25.0, requested="bbbb")
+    pinned.sync_choices()
+    assert pinned.dropdown.disabled and list(pinned.dropdown.options) == ["cable-2 · bbbb · running"]
+    assert pinned.selected == "bbbb"
+    free = _ClientView(SimpleNamespace(gui=Gui()), table, 25.0, requested=None)
+    free.sync_choices()
+    assert not free.dropdown.disabled and len(free.dropdown.options) == 2
