@@ -76,6 +76,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         devices = DeviceRegistry(session, settings.site)
         devices.start()
         profile = load_rig_profile(settings.rig_profile)
+        app.state.compute = ComputePool(workers=settings.compute_workers)
         sessions = SessionManager(
             zenoh_session=session,
             devices=devices,
@@ -86,6 +87,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             link_timeout_s=settings.link_timeout_s,
             rig_profile=settings.rig_profile,
             allow_unstable_on_simulators=settings.allow_unstable_on_simulators,
+            compute=app.state.compute,
         )
         app.state.settings = settings
         app.state.db = db
@@ -104,7 +106,6 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         with db.session() as startup:
             mark_interrupted(startup)
         app.state.background_tasks = set()  # fits in the compute pool, held until they end
-        app.state.compute = ComputePool(workers=settings.compute_workers)
         app.state.compute.start()
         # What exists now (the imported stack: numpy, scipy, zenoh, SQLAlchemy,
         # FastAPI) lives as long as the process: keep it out of the collector's

@@ -158,6 +158,18 @@ class ComputePool:
             self._executor = None  # a new pool next time
             raise ComputeUnavailable("a computation worker died; try again") from exc
 
+    def call(self, fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
+        """:meth:`run` for a caller in a worker thread (blocks it, not the event loop)."""
+        try:
+            future = self._pool().submit(fn, *args, **kwargs)
+        except RuntimeError as exc:  # shut down
+            raise ComputeUnavailable(str(exc)) from exc
+        try:
+            return future.result()
+        except BrokenProcessPool as exc:
+            self._executor = None
+            raise ComputeUnavailable("a computation worker died; try again") from exc
+
     def close(self) -> None:
         """Stop the workers now (pending jobs are cancelled, a running one is killed)."""
         with self._lock:

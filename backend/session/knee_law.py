@@ -186,7 +186,7 @@ def knee_law_spec(*, mode: str, settings, device_info: dict, patient_limits: dic
         A band without feasible gains, gains outside the stability bounds, or
         a passive trajectory that leaves the patient's range of motion.
     """
-    from backend.assist.design import design  # scipy: the web process needs it, the loop's process not
+    from backend.assist.design import design  # scipy: the compute worker needs it, the loop's process not
 
     plant_values = device_info.get("parameters", {}).get("plant")
     plant = KneeExoParams(**plant_values) if plant_values else TABLE1

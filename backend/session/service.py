@@ -7,6 +7,7 @@ process that ran it and can be reviewed later.
 
 from __future__ import annotations
 
+import functools
 import logging
 import threading
 import uuid
@@ -21,6 +22,7 @@ from backend.device.service import DeviceRegistry
 from backend.patient.service import PatientNotFound, visible_patient
 from backend.session.admittance import AdmittanceGains, InnerPdGains
 from backend.session.models import SessionRecord
+from backend.compute import ComputeUnavailable
 from backend.session.cable_law import cable_law_spec
 from backend.session.knee_law import knee_law_spec
 from backend.session.schemas import (
@@ -214,7 +216,10 @@ class SessionManager:
         history: int = 200,
         rig_profile: str = "seed-002",
         allow_unstable_on_simulators: bool = False,
+        compute=None,
     ):
+        # The knee design (scipy, about 0.1 s) runs there, not in the web process's GIL.
+        self._compute = compute
         self._rig_profile = rig_profile
         self._allow_unstable_on_simulators = allow_unstable_on_simulators
         self._worker_connect = tuple(worker_connect)
@@ -423,12 +428,13 @@ class SessionManager:
         if spec.gains is not None or spec.resist is not None:
             raise SessionError(422, "the knee exoskeleton takes assist settings (not admittance gains or resist settings)")
         a = spec.assist
+        design = functools.partial(knee_law_spec, mode=spec.mode, settings=a, device_info=info, patient_limits=patient_limits)
         try:
-            law, design_summary = knee_law_spec(
-                mode=spec.mode, settings=a, device_info=info, patient_limits=patient_limits
-            )
+            law, design_summary = self._compute.call(design) if self._compute is not None else design()
         except ValueError as exc:  # InfeasibleBand, UnsafeGains, a trajectory outside the range
             raise SessionError(422, str(exc)) from None
+        except ComputeUnavailable as exc:
+            raise SessionError(503, str(exc)) from None
         settings = {"assist": a.model_dump(), "design": design_summary, "limits": {
             "knee_rom_rad": list(law.rom_rad), "max_torque_N_m": law.max_torque_N_m}}
         return law, settings

@@ -40,6 +40,14 @@ def test_job_errors_are_reraised_unchanged(pool):
         asyncio.run(pool.run(_fails, "bad gains"))
 
 
+def test_call_blocks_a_worker_thread_for_the_same_result_and_errors(pool):
+    """The session manager's form (it runs in a thread): the knee design goes through it."""
+    pid, y = pool.call(_pid_and_square, 4.0)
+    assert y == 16.0 and pid != os.getpid()
+    with pytest.raises(ValueError, match="infeasible band"):
+        pool.call(_fails, "infeasible band")
+
+
 def test_a_dead_worker_is_reported_and_the_pool_recovers(pool):
     with pytest.raises(ComputeUnavailable):
         asyncio.run(pool.run(_dies))
