@@ -148,27 +148,29 @@ class ComputePool:
             If a worker died during the job; the pool is rebuilt for the next
             call (a closed pool is also rebuilt on demand).
         """
-        try:
-            future = self._pool().submit(fn, *args, **kwargs)
-        except RuntimeError as exc:  # shut down
-            raise ComputeUnavailable(str(exc)) from exc
+        future = self._submit(fn, args, kwargs)
         try:
             return await asyncio.wrap_future(future)
         except BrokenProcessPool as exc:
-            self._executor = None  # a new pool next time
-            raise ComputeUnavailable("a computation worker died; try again") from exc
+            raise self._broken() from exc
 
     def call(self, fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
         """:meth:`run` for a caller in a worker thread (blocks it, not the event loop)."""
-        try:
-            future = self._pool().submit(fn, *args, **kwargs)
-        except RuntimeError as exc:  # shut down
-            raise ComputeUnavailable(str(exc)) from exc
+        future = self._submit(fn, args, kwargs)
         try:
             return future.result()
         except BrokenProcessPool as exc:
-            self._executor = None
-            raise ComputeUnavailable("a computation worker died; try again") from exc
+            raise self._broken() from exc
+
+    def _submit(self, fn: Callable[..., Any], args: tuple, kwargs: dict):
+        try:
+            return self._pool().submit(fn, *args, **kwargs)
+        except RuntimeError as exc:  # shut down
+            raise ComputeUnavailable(str(exc)) from exc
+
+    def _broken(self) -> ComputeUnavailable:
+        self._executor = None  # a new pool next time
+        return ComputeUnavailable("a computation worker died; try again")
 
     def close(self) -> None:
         """Stop the workers now (pending jobs are cancelled, a running one is killed)."""
