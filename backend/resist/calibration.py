@@ -53,10 +53,16 @@ FIT_VERSION = 1
 #: The calibration manoeuvre: eq. 43 cycles with per-cycle hip and knee scales (10 cycles,
 #: 20 s). The paper asks for "a wide range of the theta and theta-dot of the therapy"; eq. 43
 #: alone ties the knee to the hip (one path), from which phi_1j(theta_j) and phi_2j(theta_3)
-#: cannot be told apart. The scales are a choice: every pair of hip and knee amplitudes
-#: from small to full, so the fit sees the joints move independently.
+#: cannot be told apart. The scales are a choice: pairs of hip and knee amplitudes from
+#: small to large, so the fit sees the joints move independently. The hip goes to at most
+#: 0.6 of eq. 43's 60 deg: with the full hip swing the cables saturate at F_max with Table 3's
+#: geometry and the knee swings to about 100 deg against a 45 deg reference (a patient with a
+#: smaller knee range would fault); at 0.6 it stays under 50 deg (seed 0: 2..48 deg), and
+#: the held-out fit error falls (knee 0.017 -> 0.007 N m against the truth). The hip's
+#: innate torque is zero over the therapy's range (Fig. 7), so its smaller span costs nothing.
+_HIP_MAX_SCALE = 0.6
 CALIBRATION_MOTION = ReferenceMotion(
-    hip_scales=(1.0, 0.6, 0.3, 0.8, 0.15, 0.45, 1.0, 0.25, 0.7, 0.5),
+    hip_scales=tuple(_HIP_MAX_SCALE * s for s in (1.0, 0.6, 0.3, 0.8, 0.15, 0.45, 1.0, 0.25, 0.7, 0.5)),
     knee_scales=(1.0, 0.25, 0.9, 0.5, 0.8, 1.0, 0.4, 0.6, 0.15, 0.7),
 )
 

@@ -27,10 +27,11 @@ reason for every pair that is not opposed (late estimate, commanded sign, force
 limits).
 
 Why the pooled share stays near 98 % (the paper reports 99.7 %), seeds 0-9:
-hip 99.95 % (only k = 0, before any estimate), knee 95.55-96.75 %, pooled
-97.75-98.35 %, torque vector 99.95 %. The knee loses 65-89 of its 2000 samples:
-15-18 to the late estimate, 18-32 to the commanded sign, 32-42 to the force
-limits. An audit of the implementation against the paper (eqs. 9-25, 41-49,
+hip 99.95 % (only k = 0, before any estimate), knee 95.5-96.7 %, pooled
+97.7-98.3 %, torque vector 99.95 %. The knee loses 66-90 of its 2000 samples:
+17-19 to the late estimate, 17-32 to the commanded sign, 30-43 to the force
+limits (with the calibration manoeuvre's hip at 0.6 of eq. 43; before, with the
+full hip swing, 65-89, pooled 97.75-98.35 %). An audit of the implementation against the paper (eqs. 9-25, 41-49,
 Tables 2-4) found no mistake that changes this; the causes are the paper's own
 set-up:
 

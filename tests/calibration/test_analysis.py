@@ -92,7 +92,7 @@ def test_series_and_summary_are_json_ready_and_aligned(relaxed_frames):
     assert series["tau_m_fit_knee_Nm"][10] == pytest.approx(a.tau_m_fit_Nm[40, 1], abs=1e-6)
     summary = a.summary()
     assert summary["duration_s"] == pytest.approx(20.0) and summary["held_out_rms_Nm"]["knee"] == a.held_out_rms_Nm[1]
-    assert summary["theta_range_deg"]["hip"][0] < -50.0  # the manoeuvre reached the hip's full amplitude
+    assert summary["theta_range_deg"]["hip"][0] < -33.0  # the manoeuvre reached its hip amplitude (36 deg)
 
 
 def test_bad_hold_out_and_too_little_data_are_refused(relaxed_frames):

@@ -85,11 +85,11 @@ def test_the_manoeuvre_is_passive_along_the_calibration_motion_then_at_rest():
 
 
 def test_a_patient_whose_range_excludes_the_manoeuvre_is_refused_before_motion():
-    narrow = {**LIMITS, "rom_deg": {"hip": [-20.0, 40.0], "knee": [0.0, 135.0]}}  # hip flexion to 40 deg only
+    narrow = {**LIMITS, "rom_deg": {"hip": [-20.0, 30.0], "knee": [0.0, 135.0]}}  # hip flexion to 30 deg only
     with pytest.raises(ValueError, match="range of motion"):
         cable_law_spec(mode="calibration", settings=CableSettings(alpha=0.0, K_tau=0.0), device_info=INFO,
                        patient_limits=narrow, reference=MotionThenRest(CALIBRATION_MOTION, 20.0))
-    assert math.degrees(-CALIBRATION_MOTION.angle_range_rad()[0][0]) == pytest.approx(60.0)
+    assert math.degrees(-CALIBRATION_MOTION.angle_range_rad()[0][0]) == pytest.approx(36.0)
 
 
 def _record(**gains):

@@ -103,7 +103,17 @@ def test_calibration_manoeuvre_covers_the_joints_independently():
     (h_lo, _), (_, k_hi) = CALIBRATION_MOTION.angle_range_rad()
     scales = np.array([CALIBRATION_MOTION.hip_scales, CALIBRATION_MOTION.knee_scales])
     assert abs(np.corrcoef(scales)[0, 1]) < 0.5  # not the single path of eq. 43
-    assert h_lo == pytest.approx(-np.pi / 3) and k_hi == pytest.approx(np.pi / 4)
+    # The knee to eq. 43's full 45 deg; the hip to 0.6 of its 60 deg (the cables saturate beyond).
+    assert h_lo == pytest.approx(-0.6 * np.pi / 3) and k_hi == pytest.approx(np.pi / 4)
+
+
+def test_calibration_manoeuvre_keeps_the_knee_near_its_reference():
+    """With the full hip swing the cables saturated and the knee swung to about 100 deg."""
+    from backend.calibration.simulate import simulate_manoeuvre
+
+    frames = simulate_manoeuvre(seed=0, idle_frames=1)
+    knee_deg = np.degrees(frames.values[:, 2])
+    assert knee_deg.max() < 50.0, knee_deg.max()
 
 
 def test_innate_samples_need_matching_shapes():

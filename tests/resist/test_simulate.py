@@ -34,8 +34,8 @@ def test_cables_oppose_the_patients_torque(runs):
     """The measured shares, with floors just under them (they fail if the law gets worse).
 
     Measured with the paper's parameters over 20 s, seeds 0-4: hip 99.95 % (the one lost
-    sample is k = 0, before any estimate), knee 95.55-96.75 %, both joints pooled
-    97.75-98.35 % (mean 98.08 %; seeds 5-9: 97.92-98.05 %), joint-torque vector
+    sample is k = 0, before any estimate), knee 95.5-96.7 %, both joints pooled
+    97.725-98.325 % (mean 98.03 %; seeds 5-9: 97.9-98.05 %), joint-torque vector
     (tau_p . tau_cable < 0) 99.95 %. The paper reports 99.7 %; the issue asks for 99 %
     pooled, which is NOT met. An audit of the implementation against the paper found no
     mistake behind it, and none of the readings the paper leaves open reaches 99 % per
@@ -218,7 +218,7 @@ _NO_INNATE = InnateTorqueModel(hip_stiffness_Nm_per_rad2=0, knee_stiffness_Nm_pe
     [
         # tau_r as eq. 43's inverse dynamics (a passive run that tracks perfectly): gentler knee crossings,
         # the cables follow the command, but the command's sign is wrong longer.
-        ("inverse-dynamics tau_r", dict(patient_reference="inverse-dynamics"), (0.973, 0.976)),
+        ("inverse-dynamics tau_r", dict(patient_reference="inverse-dynamics"), (0.971, 0.976)),
         # Fig. 3 unknown: no innate torque at all, or the knee's threshold at full extension (0 deg).
         ("no innate torque", dict(innate=_NO_INNATE), (0.976, 0.979)),
         ("knee threshold 0 deg", dict(innate=InnateTorqueModel(knee_range_rad=(0.0, math.radians(130.0)))), (0.976, 0.979)),
