@@ -60,7 +60,11 @@ from pathlib import Path
 from typing import Protocol
 from urllib.parse import quote
 
+from hardware.protocol import keys
+
 __all__ = [
+    "PAGE_CSP",
+    "websocket_param_allowed",
     "PAGE_PATH",
     "WS_PATH",
     "SEND_STALL_S",
@@ -118,6 +122,41 @@ _SENDABLE = set(range(1000, 1004)) | set(range(1007, 1015)) | set(range(3000, 50
 
 class ViewerFileNotFound(ValueError):
     """A page path that is not a file of viser's client (or tries to leave its folder)."""
+
+
+def websocket_param_allowed(value: str | None, *, netloc: str) -> bool:
+    """Is ``value`` (the page's ``?websocket=``) this origin's relay of one session?
+
+    viser's client connects to whatever that parameter names, and its protocol
+    can run script in the page: served on the app's origin, it must only ever
+    talk to our own relay.
+
+    Examples
+    --------
+    >>> websocket_param_allowed("ws://clinic:8000/api/viewer3d/ws/ab-12", netloc="clinic:8000")
+    True
+    >>> websocket_param_allowed("wss://evil.example/x", netloc="clinic:8000")
+    False
+    >>> websocket_param_allowed(None, netloc="clinic:8000")
+    True
+    """
+    if value is None:
+        return True
+    for ws_scheme in ("ws", "wss"):  # a TLS proxy in front may hide the browser's scheme
+        prefix = f"{ws_scheme}://{netloc}{WS_PATH}"
+        if value.startswith(prefix):
+            session_id = value[len(prefix):]
+            try:
+                keys.validate_name(session_id)
+            except ValueError:
+                return False
+            return True
+    return False
+
+
+#: Sent with viser's page: it may connect only to this origin (its relay) and be
+#: framed only by this origin's pages.
+PAGE_CSP = "connect-src 'self' blob: data:; frame-ancestors 'self'"
 
 
 def proxied_url(*, scheme: str, netloc: str, session_id: str | None = None) -> str:

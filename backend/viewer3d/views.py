@@ -23,6 +23,7 @@ from backend.session.service import visible_session_record
 from backend.user.models import ROLES
 from backend.viewer3d.proxy import (
     MAX_RELAYS,
+    PAGE_CSP,
     POLICY_VIOLATION,
     TRY_AGAIN_LATER,
     UPSTREAM_MAX_QUEUE,
@@ -34,6 +35,7 @@ from backend.viewer3d.proxy import (
     relay,
     upstream_url,
     viser_subprotocols,
+    websocket_param_allowed,
 )
 from hardware.protocol import keys
 
@@ -132,11 +134,13 @@ async def get_viewer3d(request: Request, session_id: str | None = Query(default=
 @router.get("/page/{path:path}", include_in_schema=False, responses={404: {}}, dependencies=[Depends(anyone)])
 async def get_viewer_page(path: str, request: Request) -> Response:
     """viser's client page (and any other file of its build), as the viewer process serves it."""
+    if not websocket_param_allowed(request.query_params.get("websocket"), netloc=request.url.netloc):
+        raise HTTPException(400, "the 3-D view connects only to this server's relay")
     try:
         f = client_file(path)
     except ViewerFileNotFound as exc:
         raise HTTPException(404, str(exc)) from exc
-    headers = {"Cache-Control": "private, max-age=300", "Vary": "Accept-Encoding"}
+    headers = {"Cache-Control": "private, max-age=300", "Vary": "Accept-Encoding", "Content-Security-Policy": PAGE_CSP}
     if "gzip" in request.headers.get("accept-encoding", ""):
         return Response(f.gzipped, media_type=f.media_type, headers={**headers, "Content-Encoding": "gzip"})
     return Response(f.body, media_type=f.media_type, headers=headers)

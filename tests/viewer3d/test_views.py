@@ -86,6 +86,16 @@ def test_the_page_needs_a_login_and_is_visers_client(app):
     assert "content-encoding" not in plain.headers and plain.content == page.content
     assert viewer.get("/api/viewer3d/page/missing.js").status_code == 404
     assert viewer.get("/api/viewer3d/page/%2e%2e/_viser.py").status_code == 404
+    assert "connect-src 'self'" in page.headers["content-security-policy"]
+
+
+def test_the_page_connects_only_to_this_servers_relay(app):
+    """viser's client runs what its websocket sends: never let a link point it elsewhere."""
+    viewer = _client(app, "viewer")
+    for foreign in ("wss://evil.example/x", "ws://testserver.evil.example/api/viewer3d/ws/x",
+                    "ws://testserver/api/sessions/x/stream", "ws://testserver/api/viewer3d/ws/a/../../b"):
+        r = viewer.get("/api/viewer3d/page/", params={"websocket": foreign})
+        assert r.status_code == 400, foreign
 
 
 def _close_of(client: TestClient, sid: str) -> tuple[int, str, str | None]:
