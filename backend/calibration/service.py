@@ -62,6 +62,7 @@ RELAX_TIMEOUT_S = 2.0
 #: Longest the manoeuvre may take beyond its duration (slow start, late telemetry).
 TELEMETRY_GRACE_S = 15.0
 NO_PROGRESS_REASON = "calibration: the session's telemetry stopped progressing"
+SUPERVISION_ENDED_REASON = "calibration: its supervision ended before the session did"
 POLL_INTERVAL_S = 0.1
 
 
@@ -272,32 +273,38 @@ async def supervise(*, calibration_id: int, session, pool, db_factory, progress:
     # clock ends the run (as a failure) rather than leave the robot holding the leg.
     give_up = time.monotonic() + duration_s + TELEMETRY_GRACE_S
     try:
-        while not runner.state.finished:
-            t_s = _latest_t_s(session)
-            progress.update(calibration_id, t_s=t_s)
-            if t_s >= duration_s:
-                runner.request_stop(COMPLETE_REASON)
-                break
-            if time.monotonic() > give_up:
-                runner.request_stop(NO_PROGRESS_REASON)
-                break
-            await asyncio.sleep(POLL_INTERVAL_S)
-        # After the join the recorder has closed the file (SessionProcess._read_status).
-        await asyncio.to_thread(runner.join, 20.0)
-        state, reason = runner.state.value, runner.stop_reason
-        if state == "stopped" and reason == COMPLETE_REASON:
-            progress.update(calibration_id, stage="fitting")
-            started = time.monotonic()
-            out = await pool.run(fit_job, str(session.recording_path), session.period_s, duration_s)
-            fit, result = out["fit"], {**out["result"], "fit_s": round(time.monotonic() - started, 3)}
-            error = None
-        else:
-            error = f"the manoeuvre did not complete: session {state}" + (f" ({reason})" if reason else "")
-    except CalibrationRunError as exc:
-        error = str(exc)
-    except Exception as exc:  # whatever went wrong, the row must end, and say so
-        log.exception("calibration %s failed", calibration_id)
-        error = f"the calibration failed ({type(exc).__name__})"
+        try:
+            while not runner.state.finished:
+                t_s = _latest_t_s(session)
+                progress.update(calibration_id, t_s=t_s)
+                if t_s >= duration_s:
+                    runner.request_stop(COMPLETE_REASON)
+                    break
+                if time.monotonic() > give_up:
+                    runner.request_stop(NO_PROGRESS_REASON)
+                    break
+                await asyncio.sleep(POLL_INTERVAL_S)
+            # After the join the recorder has closed the file (SessionProcess._read_status).
+            await asyncio.to_thread(runner.join, 20.0)
+            state, reason = runner.state.value, runner.stop_reason
+            if state == "stopped" and reason == COMPLETE_REASON:
+                progress.update(calibration_id, stage="fitting")
+                started = time.monotonic()
+                out = await pool.run(fit_job, str(session.recording_path), session.period_s, duration_s)
+                fit, result = out["fit"], {**out["result"], "fit_s": round(time.monotonic() - started, 3)}
+                error = None
+            else:
+                error = f"the manoeuvre did not complete: session {state}" + (f" ({reason})" if reason else "")
+        except CalibrationRunError as exc:
+            error = str(exc)
+        except Exception as exc:  # whatever went wrong, the row must end, and say so
+            log.exception("calibration %s failed", calibration_id)
+            error = f"the calibration failed ({type(exc).__name__})"
+    finally:
+        # However supervision ends (an error, a cancelled task), the robot must not
+        # be left holding the leg: the motion has no end of its own (MotionThenRest).
+        if not runner.state.finished:
+            runner.request_stop(SUPERVISION_ENDED_REASON)
 
     def store() -> None:
         with db_factory.session() as db:

@@ -135,7 +135,12 @@ async def create_route(patient_id: PathId, spec: CalibrationCreate, request: Req
                patient_id=patient.id, ip=client_ip(request))
         return row
 
-    row = await asyncio.to_thread(begin)
+    try:
+        row = await asyncio.to_thread(begin)
+    except BaseException:
+        # No row, so no supervision: the robot must not hold the leg with nobody to stop it.
+        session.runner.request_stop("calibration: it could not be recorded")
+        raise
     progress = progress_of(app)
     progress.start(row.id, session_id=session.id, duration_s=DURATION_S)
     pool: ComputePool | None = getattr(app.state, "compute", None)

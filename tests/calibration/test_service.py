@@ -257,3 +257,24 @@ def test_a_session_whose_time_stops_coming_is_ended_and_failed(database, monkeyp
     s.refresh(row)
     assert runner.stops == [service.NO_PROGRESS_REASON] and pool.jobs == []
     assert row.status == "failed" and "telemetry stopped progressing" in row.error
+
+
+def test_a_supervision_that_breaks_still_stops_the_robot(database, monkeypatch):
+    """The manoeuvre has no end of its own (it rests until stopped): an error while
+    following it must not leave the robot holding the leg."""
+    factory, s, ids = database
+    row = _row(s, ids)
+    runner = _Runner(_Buffer())
+
+    def broken(_session):
+        raise RuntimeError("telemetry buffer gone")
+
+    monkeypatch.setattr(service, "_latest_t_s", broken)
+    session = SimpleNamespace(runner=runner, recording_path="r.mcap", period_s=0.01)
+    progress = service.CalibrationProgress()
+    progress.start(row.id, session_id="sid", duration_s=2.0)
+    asyncio.run(service.supervise(calibration_id=row.id, session=session, pool=_Pool(), db_factory=factory,
+                                  progress=progress, duration_s=2.0))
+    s.refresh(row)
+    assert runner.stops == [service.SUPERVISION_ENDED_REASON]
+    assert row.status == "failed" and "RuntimeError" in row.error
