@@ -62,9 +62,10 @@ async def current_user(request: Request, db: Session = Depends(get_db)) -> User:
         policy, cache = request.app.state.auth_policy, request.app.state.auth_cache
         found = cache.get(token, policy=policy, activity=activity)
         if found is None:
+            generation = cache.generation
             found = await run_in_threadpool(lookup, db, token=token, policy=policy, activity=activity)
             if found is not None:
-                cache.put(token, found)
+                cache.put(token, found, generation)
     if found is None:
         raise HTTPException(401, "not logged in or session expired", headers={"WWW-Authenticate": "Bearer"})
     request.state.user, request.state.auth_session = found

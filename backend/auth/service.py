@@ -136,6 +136,14 @@ class SessionCache:
     def __init__(self, ttl_s: float = 2.0):
         self.ttl_s = ttl_s
         self._entries: dict[str, tuple[float, User, AuthSession]] = {}
+        # Bumped by every forget: a lookup that began before one may have read the
+        # row as it was, and must not be cached (see :meth:`generation`, :meth:`put`).
+        self._generation = 0
+
+    @property
+    def generation(self) -> int:
+        """Take it before a database lookup and hand it to :meth:`put` after."""
+        return self._generation
 
     def get(self, token: str, *, policy: AuthPolicy, activity: bool) -> tuple[User, AuthSession] | None:
         """The cached login of ``token`` if it is fresh and still alive, else None (a miss)."""
@@ -150,22 +158,28 @@ class SessionCache:
             return None
         return user, auth
 
-    def put(self, token: str, found: tuple[User, AuthSession]) -> None:
+    def put(self, token: str, found: tuple[User, AuthSession], generation: int) -> None:
+        """Cache a lookup's answer, unless a logout or a user change came while it ran."""
+        if generation != self._generation:
+            return
         if len(self._entries) > 10_000:  # many distinct tokens: start again rather than grow
             self._entries.clear()
         self._entries[token_sha256(token)] = (time.monotonic(), *found)
 
     def forget_session(self, session_id: int) -> None:
+        self._generation += 1
         for key, (_, _, auth) in list(self._entries.items()):
             if auth.id == session_id:
                 self._entries.pop(key, None)
 
     def forget_user(self, user_id: int) -> None:
+        self._generation += 1
         for key, (_, user, _) in list(self._entries.items()):
             if user.id == user_id:
                 self._entries.pop(key, None)
 
     def clear(self) -> None:
+        self._generation += 1
         self._entries.clear()
 
 

@@ -121,24 +121,28 @@ def test_the_login_cache_checks_the_limits_on_every_hit():
     cache = SessionCache(ttl_s=60.0)
     user = User(id=1, username="therapist", role="therapist", active=True)
     fresh = Row(id=7, user_id=1, created_at=utcnow(), last_seen_at=utcnow(), revoked_at=None)
-    cache.put("token-a", (user, fresh))
+    cache.put("token-a", (user, fresh), cache.generation)
     assert cache.get("token-a", policy=policy, activity=True) == (user, fresh)
     assert cache.get("token-b", policy=policy, activity=True) is None
     idle = Row(id=8, user_id=1, created_at=utcnow(), last_seen_at=utcnow() - timedelta(minutes=31), revoked_at=None)
-    cache.put("token-c", (user, idle))
+    cache.put("token-c", (user, idle), cache.generation)
     assert cache.get("token-c", policy=policy, activity=False) is None  # timed out although cached
     renew = Row(id=9, user_id=1, created_at=utcnow(), last_seen_at=utcnow() - timedelta(seconds=45), revoked_at=None)
-    cache.put("token-d", (user, renew))
+    cache.put("token-d", (user, renew), cache.generation)
     assert cache.get("token-d", policy=policy, activity=False) == (user, renew)
     assert cache.get("token-d", policy=policy, activity=True) is None  # goes to the database, which renews
     cache.forget_session(7)
     assert cache.get("token-a", policy=policy, activity=True) is None
-    cache.put("token-a", (user, fresh))
+    cache.put("token-a", (user, fresh), cache.generation)
     cache.forget_user(1)
     assert cache.get("token-a", policy=policy, activity=True) is None
     stale = SessionCache(ttl_s=0.0)
-    stale.put("token-a", (user, fresh))
+    stale.put("token-a", (user, fresh), stale.generation)
     assert stale.get("token-a", policy=policy, activity=True) is None  # older than the TTL
+    before = cache.generation  # a lookup begins, reads the row as it was ...
+    cache.forget_session(7)  # ... a logout commits meanwhile ...
+    cache.put("token-a", (user, fresh), before)  # ... and its answer must not be cached
+    assert cache.get("token-a", policy=policy, activity=True) is None
 
 
 def test_a_logged_out_token_is_refused_at_once_although_it_was_cached(api):
