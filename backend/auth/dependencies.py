@@ -16,7 +16,7 @@ from sqlalchemy.orm import Session
 from backend.auth.service import lookup
 from backend.user.models import User
 
-__all__ = ["COOKIE_NAME", "get_db", "current_user", "require_role", "client_ip", "user_from_websocket"]
+__all__ = ["COOKIE_NAME", "get_db", "urgent", "current_user", "require_role", "client_ip", "user_from_websocket"]
 
 COOKIE_NAME = "rehab_session"
 BACKGROUND_HEADER = "x-rehab-background"
@@ -29,12 +29,27 @@ async def get_db(request: Request) -> AsyncIterator[Session]:
     # Admitted here, in the event loop, so that no worker thread ever waits for a
     # pooled connection (see backend.database.core.REQUEST_SESSIONS).
     database = request.app.state.db
+    if getattr(request.scope.get("endpoint"), "urgent", False):
+        # Stop and e-stop never queue behind record reads; the pool keeps
+        # connections beyond the admitted requests for them.
+        db = database.session()
+        try:
+            yield db
+        finally:
+            db.close()
+        return
     async with database.request_slots:
         db = database.session()
         try:
             yield db
         finally:
             db.close()
+
+
+def urgent(endpoint):
+    """Mark a route that must not wait for admission to the database (stop, e-stop)."""
+    endpoint.urgent = True
+    return endpoint
 
 
 def client_ip(request: Request) -> str:

@@ -16,7 +16,7 @@ from sqlalchemy.orm import Session as DbSession
 from starlette.concurrency import run_in_threadpool
 
 from backend.audit.service import record
-from backend.auth.dependencies import client_ip, get_db, require_role, user_from_websocket
+from backend.auth.dependencies import client_ip, get_db, require_role, urgent, user_from_websocket
 from backend.identification.service import latest_leg
 from backend.patient.models import PatientAssignment
 from backend.patient.service import PatientNotFound, visible_patient
@@ -107,6 +107,7 @@ async def change_gains(
 
 
 @router.post("/{session_id}/stop", response_model=SessionRead, responses={404: {}})
+@urgent
 async def stop_session(session_id: str, request: Request, db: DbSession = Depends(get_db), user: User = Depends(carers)) -> SessionRead:
     row = _visible_record(db, user, session_id, treat=True)
     if _manager(request).live(session_id=session_id) is not None:
@@ -117,6 +118,7 @@ async def stop_session(session_id: str, request: Request, db: DbSession = Depend
 
 
 @router.post("/{session_id}/estop", response_model=SessionRead, responses={404: {}})
+@urgent
 async def estop_session(session_id: str, request: Request, db: DbSession = Depends(get_db), user: User = Depends(anyone)) -> SessionRead:
     row = _visible_record(db, user, session_id)
     if _manager(request).live(session_id=session_id) is not None:
