@@ -12,6 +12,7 @@ pickled by reference) and take and return plain, picklable values.
 from __future__ import annotations
 
 import asyncio
+import concurrent.futures
 import logging
 import os
 import threading
@@ -148,28 +149,40 @@ class ComputePool:
             If a worker died during the job; the pool is rebuilt for the next
             call (a closed pool is also rebuilt on demand).
         """
-        future = self._submit(fn, args, kwargs)
+        executor, future = self._submit(fn, args, kwargs)
         try:
             return await asyncio.wrap_future(future)
         except BrokenProcessPool as exc:
-            raise self._broken() from exc
+            raise self._broken(executor) from exc
 
-    def call(self, fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
-        """:meth:`run` for a caller in a worker thread (blocks it, not the event loop)."""
-        future = self._submit(fn, args, kwargs)
+    def call(self, fn: Callable[..., Any], /, *args: Any, timeout_s: float | None = None, **kwargs: Any) -> Any:
+        """:meth:`run` for a caller in a worker thread (blocks it, not the event loop).
+
+        Raises
+        ------
+        ComputeUnavailable
+            Also when the result is not there within ``timeout_s`` (the pool busy
+            with a long fit); the job itself still runs to its end.
+        """
+        executor, future = self._submit(fn, args, kwargs)
         try:
-            return future.result()
+            return future.result(timeout=timeout_s)
         except BrokenProcessPool as exc:
-            raise self._broken() from exc
+            raise self._broken(executor) from exc
+        except concurrent.futures.TimeoutError as exc:
+            raise ComputeUnavailable(f"the computation pool is busy (no result within {timeout_s:g} s); try again") from exc
 
     def _submit(self, fn: Callable[..., Any], args: tuple, kwargs: dict):
         try:
-            return self._pool().submit(fn, *args, **kwargs)
+            executor = self._pool()
+            return executor, executor.submit(fn, *args, **kwargs)
         except RuntimeError as exc:  # shut down
             raise ComputeUnavailable(str(exc)) from exc
 
-    def _broken(self) -> ComputeUnavailable:
-        self._executor = None  # a new pool next time
+    def _broken(self, executor: ProcessPoolExecutor) -> ComputeUnavailable:
+        with self._lock:  # a new pool next time, unless another job has built it already
+            if self._executor is executor:
+                self._executor = None
         return ComputeUnavailable("a computation worker died; try again")
 
     def close(self) -> None:

@@ -200,6 +200,11 @@ def _cable_limits(law) -> dict:
             "rom_rad": [list(r) for r in law.rom_rad], "max_torque_Nm": law.max_torque_Nm}
 
 
+#: How long a session start waits for the knee design in the compute pool (about
+#: 0.1 s of work; longer only when a fit holds the pool).
+DESIGN_TIMEOUT_S = 30.0
+
+
 class SessionManager:
     """The live sessions of this backend node."""
 
@@ -430,7 +435,7 @@ class SessionManager:
         a = spec.assist
         design = functools.partial(knee_law_spec, mode=spec.mode, settings=a, device_info=info, patient_limits=patient_limits)
         try:
-            law, design_summary = self._compute.call(design) if self._compute is not None else design()
+            law, design_summary = self._compute.call(design, timeout_s=DESIGN_TIMEOUT_S) if self._compute is not None else design()
         except ValueError as exc:  # InfeasibleBand, UnsafeGains, a trajectory outside the range
             raise SessionError(422, str(exc)) from None
         except ComputeUnavailable as exc:

@@ -107,3 +107,16 @@ def test_a_worker_whose_web_process_is_gone_exits_by_itself(tmp_path):
             return
         time.sleep(0.1)
     raise AssertionError(f"orphaned compute worker {worker} still alive")
+
+
+def _sleeps(seconds: float) -> float:
+    import time
+
+    time.sleep(seconds)
+    return seconds
+
+
+def test_call_gives_up_after_its_timeout_and_the_pool_goes_on(pool):
+    with pytest.raises(ComputeUnavailable, match="busy"):
+        pool.call(_sleeps, 1.0, timeout_s=0.1)
+    assert pool.call(_pid_and_square, 2.0)[1] == 4.0  # queued behind the sleeper, then served
