@@ -9,6 +9,7 @@ shared with them, a therapist those assigned to them, an admin all).
 
 from __future__ import annotations
 
+import asyncio
 import logging
 
 from fastapi import APIRouter, Depends, HTTPException, Query, Request, WebSocket
@@ -232,9 +233,28 @@ async def relay_viewer(websocket: WebSocket, session_id: str) -> None:
     if not allowed:
         await _refuse(websocket, stats, first, POLICY_VIOLATION, "no such session for this user")
         return
-    if stats.open >= MAX_RELAYS:
+    # A slot is taken before the first await that follows, so concurrent opens
+    # cannot all pass the check while their connections are being set up.
+    slots = _relay_slots(websocket.app)
+    if slots.locked():
         await _refuse(websocket, stats, first, TRY_AGAIN_LATER, "too many 3-D views open")
         return
+    await slots.acquire()  # free: returns at once
+    try:
+        await _relay_to_viewer(websocket, stats, first, offered, user, session_id)
+    finally:
+        slots.release()
+
+
+def _relay_slots(app) -> asyncio.Semaphore:
+    slots = getattr(app.state, "viewer3d_relay_slots", None)
+    if slots is None:
+        slots = app.state.viewer3d_relay_slots = asyncio.Semaphore(MAX_RELAYS)
+    return slots
+
+
+async def _relay_to_viewer(websocket: WebSocket, stats: RelayStats, first, offered, user, session_id: str) -> None:
+    """Connect to the viewer process and relay until either side closes."""
     supervisor = websocket.app.state.viewer3d
     port = supervisor.bound_port if supervisor.running else None
     if port is None:

@@ -79,7 +79,8 @@ def test_the_viser_page_draws_the_live_session(backend, cable_device_process, pa
     print(f"redraws {redraw_hz:.1f}/s for {frame_hz:.1f} telemetry batches/s, {info['viewers']} viewer(s)")
     assert info["viewers"] == 1
     assert 5.0 <= redraw_hz <= 30.0 + 1.0 / elapsed  # drawn live, never above the cap
-    assert later["redraws"] - first["redraws"] <= later["frames"] - first["frames"]  # only new data is drawn
+    # Only new data is drawn (+1: the two counters are read at slightly different moments).
+    assert later["redraws"] - first["redraws"] <= later["frames"] - first["frames"] + 1
 
     close = page.locator(".mantine-Notification-closeButton")  # the "software WebGL" notice of a GPU-less browser
     if close.count():

@@ -129,9 +129,13 @@ def test_the_relay_refuses_with_a_code_and_a_reason(app, session_id):
 
 
 def test_the_relay_refuses_beyond_its_limit(app, session_id):
-    from backend.viewer3d.proxy import MAX_RELAYS
-    from backend.viewer3d.views import relay_stats
+    import asyncio
 
-    relay_stats(app).open = MAX_RELAYS  # as if that many views were open
+    from backend.viewer3d.proxy import MAX_RELAYS
+    from backend.viewer3d.views import _relay_slots
+
+    slots = _relay_slots(app)
+    for _ in range(MAX_RELAYS):  # as if that many views were open or being opened
+        asyncio.run(slots.acquire())
     assert _close_of(_client(app, "therapist"), session_id)[:2] == (1013, "too many 3-D views open")
     assert _close_of(_client(app, None), session_id)[:2] == (1008, "not logged in")  # the login comes first
