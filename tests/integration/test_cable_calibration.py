@@ -155,7 +155,7 @@ def test_calibration_is_refused_before_motion_on_a_device_that_is_no_cable_robot
     assert r.status_code == 409 and "not a cable robot" in r.json()["detail"], r.text
     cable = start_device("cable-1", kind="cable")
     limits = backend.client.get(f"/api/patients/{backend.patient_id}").json()["limits"]
-    limits["rom_deg"]["hip"] = [-20.0, 40.0]  # the manoeuvre flexes the hip to 60 deg
+    limits["rom_deg"]["hip"] = [-20.0, 30.0]  # the manoeuvre flexes the hip to 36 deg
     assert backend.client.put(f"/api/patients/{backend.patient_id}/limits", json=limits).status_code == 200
     r = backend.client.post(_calibrations(backend), json={"device_id": "cable-1"})
     assert r.status_code == 422 and "range of motion" in r.json()["detail"][0]["msg"], r.text
