@@ -16,7 +16,7 @@ from sqlalchemy.orm import Session
 from backend.auth.service import lookup
 from backend.user.models import User
 
-__all__ = ["COOKIE_NAME", "get_db", "urgent", "current_user", "require_role", "client_ip", "user_from_websocket"]
+__all__ = ["COOKIE_NAME", "get_db", "urgent", "current_user", "require_role", "client_ip", "request_token", "user_from_websocket"]
 
 COOKIE_NAME = "rehab_session"
 BACKGROUND_HEADER = "x-rehab-background"
@@ -56,7 +56,8 @@ def client_ip(request: Request) -> str:
     return request.client.host if request.client else ""
 
 
-def _token(headers, cookies) -> str | None:
+def request_token(headers, cookies) -> str | None:
+    """The login token of a request or websocket: a Bearer header, else the cookie."""
     auth = headers.get("authorization", "")
     if auth.lower().startswith("bearer "):
         return auth[7:].strip()
@@ -69,7 +70,7 @@ async def current_user(request: Request, db: Session = Depends(get_db)) -> User:
     async, and answered from the app's :class:`SessionCache` when it can: most
     requests then cost no query and no thread-pool hop for the login check.
     """
-    token = _token(request.headers, request.cookies)
+    token = request_token(request.headers, request.cookies)
     # The SPA marks its timer polls so that they do not count as the user's activity.
     activity = request.headers.get(BACKGROUND_HEADER) != "1"
     found = None
@@ -101,7 +102,7 @@ def require_role(*roles: str):
 
 def user_from_websocket(websocket: WebSocket) -> User | None:
     """The user of a WebSocket's cookie (browsers send it on same-origin upgrades)."""
-    token = _token(websocket.headers, websocket.cookies)
+    token = request_token(websocket.headers, websocket.cookies)
     if not token:
         return None
     with websocket.app.state.db.session() as db:

@@ -17,7 +17,7 @@ from fastapi.responses import Response
 from pydantic import BaseModel
 from starlette.concurrency import run_in_threadpool
 
-from backend.auth.dependencies import COOKIE_NAME, require_role, user_from_websocket
+from backend.auth.dependencies import request_token, require_role, user_from_websocket
 from backend.auth.service import lookup
 from backend.patient.service import PatientNotFound
 from backend.session.service import visible_session_record
@@ -179,11 +179,6 @@ def _may_see(app, user, session_id: str) -> bool:
     return True
 
 
-def _token(websocket: WebSocket) -> str | None:
-    auth = websocket.headers.get("authorization", "")  # as backend.auth.dependencies reads it
-    return auth[7:].strip() if auth.lower().startswith("bearer ") else websocket.cookies.get(COOKIE_NAME)
-
-
 def _still_allowed(app, token: str | None, session_id: str) -> bool:
     """The relay's re-check: the login still live (not counted as activity) and the patient still visible."""
     if not token:
@@ -282,7 +277,7 @@ async def _relay_to_viewer(websocket: WebSocket, stats: RelayStats, first, offer
     try:
         await websocket.accept(subprotocol=viewer.subprotocol)
         log.info("3-D view relay of session %s opened for user %s (%d open)", session_id, user.id, stats.open + 1)
-        token = _token(websocket)
+        token = request_token(websocket.headers, websocket.cookies)
 
         async def still_allowed() -> bool:
             return await run_in_threadpool(_still_allowed, websocket.app, token, session_id)
