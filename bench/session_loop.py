@@ -38,7 +38,8 @@ def _free_port() -> int:
 BENCH_PASSWORD = "bench-password-0"
 
 
-def _create_therapist(database_url: str) -> None:
+def create_therapist(database_url: str) -> None:
+    """A therapist ``bench`` with :data:`BENCH_PASSWORD` in the backend's database."""
     from backend.database.core import Database
     from backend.user.schemas import UserCreate
     from backend.user.service import create_user
@@ -113,7 +114,7 @@ def main(argv: list[str] | None = None) -> int:
                     break
             except httpx.TransportError:
                 time.sleep(0.2)
-        _create_therapist(f"sqlite:///{data_dir / 'rehab.db'}")
+        create_therapist(f"sqlite:///{data_dir / 'rehab.db'}")
         client.post("/api/auth/login", json={"username": "bench", "password": BENCH_PASSWORD}).raise_for_status()
         patient = client.post(
             "/api/patients",

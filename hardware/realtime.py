@@ -1,25 +1,62 @@
-"""Ask the OS to run the calling thread as a real-time (SCHED_FIFO) thread.
+"""Real-time scheduling for the threads that carry a control loop's frames.
 
-A 1 kHz loop on a loaded 2-core machine loses whole milliseconds waiting for a
+A 100 Hz loop on a loaded 2-core machine loses whole milliseconds waiting for a
 CPU behind web workers and JSON encoders; a FIFO priority puts it first in line
 whenever it is runnable.  Without the privilege (no root, no CAP_SYS_NICE, a
 container that forbids it) the thread keeps the normal policy and the caller
 is told, so the loop still runs, only with more jitter.
+
+The order matters.  A FIFO thread is never preempted by another FIFO thread of
+the same priority, so a process that does its start-up work (opening Zenoh,
+building a controller, a garbage-collector pass) at FIFO holds both cores of a
+small machine away from every running session's frames: we measured 115-145 ms
+command gaps on three running devices at once while a fourth session's worker
+started at FIFO. So a process starts at the normal policy, sets everything up,
+and only then promotes its loop thread (:func:`make_current_thread_realtime`)
+and Zenoh's runtime threads (:func:`promote_zenoh_threads`), which carry the
+frames between the loop and the network.
 """
 
 from __future__ import annotations
 
 import logging
 import os
+import threading
 
-__all__ = ["make_current_thread_realtime"]
+__all__ = [
+    "LOOP_PRIORITY",
+    "ZENOH_PRIORITY",
+    "SUPPORT_PRIORITY",
+    "make_current_thread_realtime",
+    "promote_zenoh_threads",
+    "thread_ids",
+    "lower_process_priority",
+]
 
 log = logging.getLogger(__name__)
 
+#: SCHED_FIFO priority of a control loop's own thread (device node or session worker).
+LOOP_PRIORITY = 50
+#: Below the loops: Zenoh's threads only move frames, and a spinning one must not
+#: hold a loop off its CPU (the kernel's RT throttling caps all FIFO work at 95 %).
+ZENOH_PRIORITY = 45
+#: Below both: the other Python threads of a real-time process (a worker's
+#: telemetry thread). They hold the GIL now and then, so they must not wait
+#: behind normal processes while holding it (a priority inversion).
+SUPPORT_PRIORITY = 40
 
-def make_current_thread_realtime(priority: int = 50) -> bool:
+# Names zenoh's runtime gives its threads (tokio pools: application, network,
+# acceptor, transmit and receive); Python threads are unnamed.
+_ZENOH_THREAD_PREFIXES = ("app-", "net-", "acc-", "tx-", "rx-")
+
+
+def _disabled() -> bool:
+    return bool(os.environ.get("REHAB_NO_REALTIME")) or not hasattr(os, "sched_setscheduler")
+
+
+def make_current_thread_realtime(priority: int = LOOP_PRIORITY) -> bool:
     """Set SCHED_FIFO at ``priority`` for the calling thread; True if granted."""
-    if os.environ.get("REHAB_NO_REALTIME") or not hasattr(os, "sched_setscheduler"):
+    if _disabled():
         return False
     try:
         # pid 0 is the calling thread on Linux: the policy is per thread.
@@ -28,3 +65,61 @@ def make_current_thread_realtime(priority: int = 50) -> bool:
     except (PermissionError, OSError) as exc:
         log.warning("real-time scheduling not granted (%s); the loop runs with normal priority", exc)
         return False
+
+
+def thread_ids() -> set[int]:
+    """The ids of this process's threads now (empty where /proc is not there)."""
+    try:
+        return {int(tid) for tid in os.listdir("/proc/self/task")}
+    except OSError:
+        return set()
+
+
+def promote_zenoh_threads(started_since: set[int] | None = None, priority: int = ZENOH_PRIORITY) -> int:
+    """Give this process's Zenoh threads SCHED_FIFO at ``priority``.
+
+    Those are the runtime's named threads (receive, transmit, network) and,
+    with ``started_since`` (the :func:`thread_ids` from before the Zenoh
+    session was opened and declared), every thread started since: zenoh-python
+    runs each Python callback in a thread of its own, and a device's command
+    callback at the normal policy waited behind CPU-bound processes for tens
+    of milliseconds. Call it once the session is open and declared; threads
+    Zenoh starts later are started by these and inherit the policy.
+
+    Returns
+    -------
+    int
+        How many threads were promoted (0 without the privilege).
+    """
+    if _disabled():
+        return 0
+    promoted = 0
+    current = threading.get_native_id()
+    for tid in sorted(thread_ids()):
+        if tid == current:
+            continue
+        try:
+            with open(f"/proc/self/task/{tid}/comm") as f:
+                name = f.read().strip()
+        except OSError:  # the thread ended meanwhile
+            continue
+        if not name.startswith(_ZENOH_THREAD_PREFIXES) and (started_since is None or tid in started_since):
+            continue
+        try:
+            os.sched_setscheduler(int(tid), os.SCHED_FIFO, os.sched_param(priority))
+            promoted += 1
+        except (PermissionError, OSError):
+            return promoted
+    return promoted
+
+
+def lower_process_priority(niceness: int = 10) -> None:
+    """Lower the calling thread (and the threads it starts later) to ``niceness``.
+
+    For background work beside the loops: recorders, compute workers, new
+    processes starting up. Errors are ignored: it is a courtesy, not a guarantee.
+    """
+    try:
+        os.setpriority(os.PRIO_PROCESS, 0, niceness)
+    except (AttributeError, OSError):
+        pass

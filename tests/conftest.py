@@ -25,7 +25,7 @@ from hardware.node.cli import DEFAULT_PERIODS_S
 from hardware.node.plant import make_plant
 from hardware.node.runtime import DeviceNode
 from hardware.profiles import load_rig_profile
-from hardware.zenoh_config import make_config
+from hardware.zenoh_config import free_loopback_endpoint, make_config
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -116,14 +116,14 @@ class Backend:
         return ids
 
     def login(self, name: str) -> httpx.Client:
-        client = httpx.Client(base_url=self.url, timeout=10.0)
+        client = httpx.Client(base_url=self.url, timeout=30.0)
         r = client.post("/api/auth/login", json={"username": name, "password": PASSWORD})
         assert r.status_code == 200, r.text
         self._clients.append(client)
         return client
 
     def anonymous(self) -> httpx.Client:
-        client = httpx.Client(base_url=self.url, timeout=10.0)
+        client = httpx.Client(base_url=self.url, timeout=30.0)
         self._clients.append(client)
         return client
 
@@ -188,11 +188,13 @@ def start_device(request):
     ) -> DeviceNode:
         period_s = period_s or DEFAULT_PERIODS_S[kind]
         plant = make_plant(kind, period_s=period_s, profile=load_rig_profile("seed-002"), patient=patient, seed=seed)
+        endpoint = free_loopback_endpoint()
         node = DeviceNode(
             plant,
             device_id=device_id,
             site=backend.site,
-            zenoh_config=make_config(mode="peer", connect=[backend.zenoh_endpoint]),
+            zenoh_config=make_config(mode="peer", listen=[endpoint], connect=[backend.zenoh_endpoint], peer_links="accept"),
+            control_endpoint=endpoint,
         )
         node.start()
         nodes.append(node)
@@ -217,11 +219,13 @@ def device_process(request):
     procs: list[subprocess.Popen] = []
 
     def start(device_id: str = "rig-1", *, kind: str = "pneumatic", patient: str = "none") -> subprocess.Popen:
+        log = open(backend.data_dir / f"device-{device_id}.log", "wb")  # read it when a session faults
         proc = subprocess.Popen(
             [sys.executable, "-m", "backend.cli", "device", "--kind", kind, "--id", device_id, "--site", backend.site,
              "--connect", backend.zenoh_endpoint, "--patient", patient],
-            cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT,
+            cwd=ROOT, stdout=log, stderr=subprocess.STDOUT,
         )
+        log.close()  # the child has its own copy
         procs.append(proc)
         backend.wait_device(device_id, timeout_s=30.0)
         return proc

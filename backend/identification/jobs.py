@@ -91,6 +91,12 @@ class ProgressRegistry:
                 out["live"] = {k: (list(v) if isinstance(v, list) else v) for k, v in row["live"].items()}
             return out
 
+    def snapshot(self) -> dict[int, dict]:
+        """Copies of every running identification's progress, by id."""
+        with self._lock:
+            ids = list(self._rows)
+        return {i: p for i in ids if (p := self.get(i)) is not None}
+
     def finish(self, identification_id: int) -> None:
         with self._lock:
             self._rows.pop(identification_id, None)

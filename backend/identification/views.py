@@ -251,7 +251,10 @@ async def rig_run_route(
 def list_route(patient_id: PathId, request: Request, db: Session = Depends(get_db), user: User = Depends(anyone)):
     patient = _patient(db, user, patient_id)
     registry = registry_of(request.app)
-    rows = [_read(row, traces=False, progress=registry.get(row.id)) for row in history(db, patient_id=patient.id)]
+    # Progress before the rows: a run ends by committing its row, then dropping its
+    # progress, so a row read after its progress is never "running" without one.
+    progress = registry.snapshot()
+    rows = [_read(row, traces=False, progress=progress.get(row.id)) for row in history(db, patient_id=patient.id)]
     record(db, action="patient.identification.read", actor=user, target_type="patient", target_id=patient.id,
            patient_id=patient.id, ip=client_ip(request))
     return rows
@@ -259,11 +262,12 @@ def list_route(patient_id: PathId, request: Request, db: Session = Depends(get_d
 
 @router.get("/api/identifications/{identification_id}", response_model=IdentificationRead, responses={404: {}})
 def read_route(identification_id: PathId, request: Request, db: Session = Depends(get_db), user: User = Depends(anyone)):
+    progress = registry_of(request.app).get(identification_id)  # before the row (see list_route)
     row = db.get(Identification, identification_id)
     if row is None:
         raise HTTPException(404, "unknown identification")
     _patient(db, user, row.patient_id)  # 404 too when the patient is not the user's to see
-    found = _read(row, traces=True, progress=registry_of(request.app).get(row.id))
+    found = _read(row, traces=True, progress=progress)
     record(db, action="patient.identification.read", actor=user, target_type="identification", target_id=row.id,
            patient_id=row.patient_id, ip=client_ip(request))
     return found

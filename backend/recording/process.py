@@ -24,6 +24,7 @@ from backend.recording.writer import RecorderThread, SessionRecorder
 from hardware.protocol import keys
 from hardware.protocol.frames import CommandFrame, EmgFrame, FrameDecodeError, StateFrame, decode
 from hardware.protocol.schemas import COMMAND_SCHEMAS, STATE_SCHEMAS
+from hardware.realtime import lower_process_priority
 from hardware.zenoh_config import make_config
 
 __all__ = ["RecorderProcess"]
@@ -48,7 +49,11 @@ class _Spec:
 
 def _recorder_main(spec: _Spec, conn: Connection) -> None:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s session-recorder %(levelname)s %(message)s")
-    session = zenoh.open(make_config(mode="peer", connect=list(spec.zenoh_connect)))
+    # Background work: below the loops and the web server, and a Zenoh client of
+    # the router rather than a peer, so that a session's start does not open a
+    # link into every device node and worker (each new link costs them time).
+    lower_process_priority(5)
+    session = zenoh.open(make_config(mode="client", connect=list(spec.zenoh_connect)))
     writer = RecorderThread(
         SessionRecorder(
             spec.path,

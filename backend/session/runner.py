@@ -297,7 +297,7 @@ class SessionRunner:
 
     def _fault(self, reason: str) -> None:
         # Takes effect at the next frame; no command goes out meanwhile, so the
-        # device's watchdog brings it to its safe state within 3 periods anyway.
+        # device's watchdog brings it to its safe state within its time anyway.
         with self._lock:
             if self._stop_request is None:
                 self._stop_request = (SessionState.FAULTED, reason)

@@ -43,7 +43,7 @@ from hardware.protocol.frames import (
     decode,
     encode,
 )
-from hardware.realtime import make_current_thread_realtime
+from hardware.realtime import SUPPORT_PRIORITY, make_current_thread_realtime, promote_zenoh_threads, thread_ids
 from hardware.zenoh_config import make_config
 
 __all__ = ["WorkerSpec", "SessionProcess"]
@@ -73,10 +73,18 @@ class WorkerSpec:
 
 def _worker_main(spec: WorkerSpec, conn: Connection) -> None:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s session-worker %(levelname)s %(message)s")
-    # Before Zenoh starts its threads, so that they inherit the real-time policy:
-    # the frames cross those threads too.
-    make_current_thread_realtime()
-    session = zenoh.open(make_config(mode="peer", connect=list(spec.zenoh_connect)))
+    # Start-up (opening Zenoh, building the law, the GC pass) at the normal
+    # policy: at FIFO it would hold the CPUs away from the running sessions'
+    # frames (hardware.realtime). Only the loop and Zenoh's threads go real-time, after.
+    threads_before = thread_ids()
+    # A link of its own to its device only (no listener, no gossip): a new worker
+    # opens no link into other devices or workers (hardware.zenoh_config).
+    device_endpoint = spec.device_info.get("control_endpoint")
+    if device_endpoint:
+        config = make_config(mode="peer", listen=[], connect=[*spec.zenoh_connect, device_endpoint], peer_links="configured")
+    else:  # a node that does not say where it listens: reach it through gossip
+        config = make_config(mode="peer", connect=list(spec.zenoh_connect))
+    session = zenoh.open(config)
     runner = SessionRunner(
         session=session,
         site=spec.site,
@@ -93,7 +101,11 @@ def _worker_main(spec: WorkerSpec, conn: Connection) -> None:
     telemetry_pub = session.declare_publisher(keys.session_key(spec.site, spec.session_id, "telemetry"))
     gc.collect()
     gc.freeze()  # what exists now lives as long as the worker: keep it out of GC passes
-    runner.start()
+    promote_zenoh_threads(started_since=threads_before)  # they carry the state and command frames
+    # This thread shares the GIL with the loop: at a low priority it could be
+    # preempted while holding it, and the loop would wait behind the CPU hogs.
+    make_current_thread_realtime(SUPPORT_PRIORITY)
+    runner.start()  # its loop thread makes itself real-time, above Zenoh's
     cursor, seq, last_status, last_state = 0, 0, 0.0, None
     try:
         while True:

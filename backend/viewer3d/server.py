@@ -467,7 +467,8 @@ def viewer_main(spec: ViewerSpec, conn: Connection) -> None:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s viewer3d %(levelname)s %(message)s")
     import viser  # here, not in the web process
 
-    session = zenoh.open(make_config(mode="peer", connect=list(spec.zenoh_connect)))
+    # A client of the router: a peer would open links into every device and worker.
+    session = zenoh.open(make_config(mode="client", connect=list(spec.zenoh_connect)))
     sessions = LiveCableSessions(session, spec.site)
     server = viser.ViserServer(host=spec.host, port=spec.port, label="Cable robot", verbose=False)
     server.gui.configure_theme(show_logo=False, show_share_button=False, control_width="medium")

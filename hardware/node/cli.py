@@ -11,8 +11,7 @@ from hardware.node.plant import CABLE_PERIOD_S, KNEE_EXO_PERIOD_S, make_plant
 from hardware.node.runtime import DeviceNode
 from hardware.profiles import load_rig_profile
 from hardware.protocol.keys import DEFAULT_SITE
-from hardware.realtime import make_current_thread_realtime
-from hardware.zenoh_config import DEFAULT_ROUTER_ENDPOINT, make_config
+from hardware.zenoh_config import DEFAULT_ROUTER_ENDPOINT, free_loopback_endpoint, make_config
 
 __all__ = ["add_arguments", "run", "main"]
 
@@ -34,7 +33,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="pneumatic: voluntary force none | constant:N | sine:N:HZ; knee_exo: swing:W[:WEAKNESS] | relaxed; cable: effort | relaxed [none]",
     )
     parser.add_argument("--seed", type=int, default=0, help="sensor-noise seed [0]")
-    parser.add_argument("--watchdog-periods", type=int, default=3, help="periods without command before safe state [3]")
+    parser.add_argument(
+        "--watchdog-ms", type=float, default=None,
+        help="time without a valid command before the safe state, at most 100 ms [the kind's: pneumatic 96, knee_exo 80, cable 80]",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -42,11 +44,12 @@ def run(args: argparse.Namespace) -> int:
     period_s = args.period_s or DEFAULT_PERIODS_S[args.kind]
     profile = load_rig_profile(args.profile)
     plant = make_plant(args.kind, period_s=period_s, profile=profile, patient=args.patient, seed=args.seed)
-    # Before Zenoh starts its threads, so that they inherit the real-time policy.
-    make_current_thread_realtime()
-    config = make_config(mode="peer", connect=args.connect or [DEFAULT_ROUTER_ENDPOINT])
+    # Its session's worker links to it directly, on this endpoint (the node's info says it).
+    endpoint = free_loopback_endpoint()
+    config = make_config(mode="peer", listen=[endpoint], connect=args.connect or [DEFAULT_ROUTER_ENDPOINT], peer_links="accept")
     node = DeviceNode(
-        plant, device_id=args.device_id, site=args.site, zenoh_config=config, watchdog_periods=args.watchdog_periods
+        plant, device_id=args.device_id, site=args.site, zenoh_config=config, control_endpoint=endpoint,
+        watchdog_s=None if args.watchdog_ms is None else args.watchdog_ms * 1e-3,
     )
     done = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: done.set())

@@ -28,9 +28,9 @@ RELAX_HINT_TTL_S = 30.0
 
 #: Control period of the simulated knee exoskeleton. The paper does not give the
 #: controller's rate (an Arduino Mega drives the stepper). 10 ms (100 Hz) samples
-#: the fastest designed swing (10 rad/s, 1.6 Hz) sixty times a cycle, and a
-#: 3-period watchdog of 30 ms stays clear of a shared machine's scheduling
-#: jitter. The physics still integrates at 1 ms and the EMG runs at 1 kHz.
+#: the fastest designed swing (10 rad/s, 1.6 Hz) sixty times a cycle; the
+#: watchdog is a time of its own (hardware.node.watchdog). The physics still
+#: integrates at 1 ms and the EMG runs at 1 kHz.
 KNEE_EXO_PERIOD_S = 0.010
 
 

@@ -6,15 +6,24 @@ One node serves one device.  Each control period it
 2. waits, at most ``command_wait_fraction`` of the period, for the command that
    answers state ``n`` (so the controller's output is applied in the same
    period, as the discrete model of seed 002 assumes);
-3. applies the newest valid command, or the safe state when the e-stop is
-   latched or no valid command came for ``watchdog_periods`` periods (timed
-   from the last command's arrival, so the safe state follows it by exactly
-   that long, not by that many ticks plus a waiting window);
+3. applies the newest valid command, held through a late or lost one, or the
+   safe state when the e-stop is latched or no valid command came for the
+   kind's watchdog time (:mod:`hardware.node.watchdog`, timed from the last
+   command's arrival, so the safe state follows it by exactly that long, not
+   by that many ticks plus a waiting window);
 4. lets the plant advance one period and sleeps to the next deadline of a
    monotonic clock.
 
 The watchdog lives here, not in the backend: a dead backend, a lost link or a
 stuck controller all end in the safe state without anyone's help.
+
+It counts *device time*: the periods the node has run, and within the current
+one the clock, up to a period. A stall of the node's own process (on a shared
+VM the whole machine stops now and then for 50-100 ms) is no time without
+commands: the node was not running either, and nor was the simulated plant.
+Counted on the wall clock, such a stall tripped the watchdog the moment the
+node resumed, though the next command was already on its way; it is still
+counted (``overruns``) and shown.
 """
 
 from __future__ import annotations
@@ -24,11 +33,13 @@ import json
 import logging
 import threading
 import time
+from collections import deque
 from dataclasses import dataclass, field
 
 import zenoh
 
 from hardware.node.plant import Plant
+from hardware.node.watchdog import FRESH_COMMAND_PERIODS, MAX_WATCHDOG_S, watchdog_s_for
 from hardware.protocol import keys
 from hardware.protocol.frames import (
     CommandFrame,
@@ -42,11 +53,14 @@ from hardware.protocol.frames import (
     encode,
 )
 from hardware.protocol.validate import FrameValidator
-from hardware.realtime import make_current_thread_realtime
+from hardware.realtime import make_current_thread_realtime, promote_zenoh_threads, thread_ids
 
 __all__ = ["NodeStatus", "DeviceNode"]
 
 log = logging.getLogger(__name__)
+
+#: Events a node keeps in its status (the newest).
+EVENTS_KEPT = 1000
 
 #: Length of the EMG blocks a node publishes [s].
 EMG_BLOCK_S = 0.02
@@ -60,6 +74,7 @@ class NodeStatus:
     overruns: int = 0  # periods that started late by more than a period
     commands_applied: int = 0
     commands_foreign: int = 0  # valid frames from a session that does not own the device
+    commands_late: int = 0  # valid frames answering a state older than FRESH_COMMAND_PERIODS: not taken
     estop_frames: int = 0
     estop_rejected: int = 0
     safe_state: bool = True
@@ -67,9 +82,17 @@ class NodeStatus:
     estop_latched: bool = False
     safe_state_since_monotonic: float | None = None
     last_command_monotonic: float | None = None
+    # The same two moments in device time (see the module's text) [s].
+    safe_state_since_device_s: float | None = None
+    last_command_device_s: float | None = None
     owner_tag: int | None = None
+    # Longest interval between two valid commands of one owner, and how many
+    # intervals exceeded two periods: where a watchdog trip would come from.
+    command_gap_max_s: float = 0.0
+    command_gaps_over_2_periods: int = 0
     realtime: bool = False  # the loop thread got SCHED_FIFO
-    events: list[tuple[float, str]] = field(default_factory=list)
+    # The newest events (monotonic time, what): a bounded log, for tests and the info.
+    events: deque = field(default_factory=lambda: deque(maxlen=EVENTS_KEPT))
 
 
 class DeviceNode:
@@ -83,10 +106,16 @@ class DeviceNode:
         The device's name and the site (clinic) it belongs to.
     zenoh_config : zenoh.Config
         How to reach the router(s).
-    watchdog_periods : int
-        Periods without a valid command before the safe state.
+    watchdog_s : float, optional
+        Time without a valid command before the safe state [s]; the last
+        valid command is held until then. Default: the kind's
+        (:func:`hardware.node.watchdog.watchdog_s_for`); at most
+        :data:`~hardware.node.watchdog.MAX_WATCHDOG_S`.
     command_wait_fraction : float
         Share of the period to wait for the command answering this period's state.
+    control_endpoint : str, optional
+        Where the node listens (one of its config's ``listen`` endpoints); its
+        info tells the session workers, which link to it there directly.
     """
 
     def __init__(
@@ -96,25 +125,34 @@ class DeviceNode:
         device_id: str,
         site: str,
         zenoh_config: zenoh.Config,
-        watchdog_periods: int = 3,
+        watchdog_s: float | None = None,
         command_wait_fraction: float = 0.8,
+        control_endpoint: str | None = None,
     ):
         self.plant = plant
         self.device_id = keys.validate_name(device_id)
         self.site = keys.validate_name(site)
         self.period_s = float(plant.info()["period_s"])
-        self.watchdog_periods = watchdog_periods
+        if watchdog_s is None:
+            watchdog_s = watchdog_s_for(plant.kind, self.period_s)
+        if not 0 < watchdog_s <= MAX_WATCHDOG_S:
+            raise ValueError(f"watchdog {watchdog_s} s outside (0, {MAX_WATCHDOG_S}] s")
+        self.watchdog_s = float(watchdog_s)
         self.command_wait_fraction = command_wait_fraction
+        self.control_endpoint = control_endpoint
         self._zenoh_config = zenoh_config
         self.status = NodeStatus()
-        # A command older than the watchdog's horizon is stale whatever its content.
+        # A late command is dropped, not taken (the one held is newer information
+        # about what the controller wants than a stale frame is about the plant).
         self.command_validator = FrameValidator(
-            plant.command_schema, CommandFrame, max_age_s=max(watchdog_periods * self.period_s, 0.005)
+            plant.command_schema, CommandFrame, max_age_s=max(FRESH_COMMAND_PERIODS * self.period_s, 0.005)
         )
         self._lock = threading.Lock()
         self._command_event = threading.Event()
         self._latest_command: CommandFrame | None = None
         self._seq = 0
+        self._tick_index = 0  # periods started
+        self._tick_start: float | None = None  # monotonic start of the current one
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._session: zenoh.Session | None = None
@@ -122,6 +160,7 @@ class DeviceNode:
     # -- lifecycle ---------------------------------------------------------------
     def start(self) -> None:
         """Open the Zenoh session, declare everything and start the loop thread."""
+        threads_before = thread_ids()
         s = zenoh.open(self._zenoh_config)
         self._session = s
         key = lambda topic: keys.device_key(self.site, self.device_id, topic)  # noqa: E731
@@ -140,6 +179,9 @@ class DeviceNode:
         # collector's passes, whose pauses would otherwise cost periods at 1 kHz.
         gc.collect()
         gc.freeze()
+        # Real time only now that the set-up is done (hardware.realtime): Zenoh's
+        # threads carry the commands in, the loop thread promotes itself.
+        promote_zenoh_threads(started_since=threads_before)
         self._thread = threading.Thread(target=self._run, name=f"device-{self.device_id}", daemon=True)
         self._thread.start()
         log.info("device node %s/%s up, period %.4f s", self.site, self.device_id, self.period_s)
@@ -173,9 +215,20 @@ class DeviceNode:
             if st.owner_tag is not None and frame.session_tag != st.owner_tag and not owner_gone:
                 st.commands_foreign += 1
                 return
+            if (self._seq - frame.state_seq) % (1 << 32) > FRESH_COMMAND_PERIODS:
+                st.commands_late += 1  # the command held meanwhile stays
+                return
+            now = time.monotonic()
+            if st.owner_tag == frame.session_tag and st.last_command_monotonic is not None:
+                gap_s = now - st.last_command_monotonic
+                st.command_gap_max_s = max(st.command_gap_max_s, gap_s)
+                if gap_s > 2 * self.period_s:
+                    st.command_gaps_over_2_periods += 1
+                    st.events.append((now, f"command gap {gap_s * 1e3:.1f} ms"))
             st.owner_tag = frame.session_tag
             self._latest_command = frame
-            st.last_command_monotonic = time.monotonic()
+            st.last_command_monotonic = now
+            st.last_command_device_s = self._device_time_s(now)
             if frame.state_seq == self._seq:
                 self._command_event.set()
 
@@ -210,7 +263,8 @@ class DeviceNode:
                 {
                     "device_id": self.device_id,
                     "site": self.site,
-                    "watchdog_periods": self.watchdog_periods,
+                    "watchdog_s": self.watchdog_s,
+                    "control_endpoint": self.control_endpoint,
                     "command_wait_fraction": self.command_wait_fraction,
                     "state_channels": self.plant.state_schema.as_dict(),
                     "command_channels": self.plant.command_schema.as_dict(),
@@ -221,6 +275,17 @@ class DeviceNode:
                         "estop_latched": st.estop_latched,
                         "commands_applied": st.commands_applied,
                         "commands_foreign": st.commands_foreign,
+                        "commands_late": st.commands_late,
+                        "command_gap_max_s": st.command_gap_max_s,
+                        "command_gaps_over_2_periods": st.command_gaps_over_2_periods,
+                        "realtime": st.realtime,
+                        # On the machine's monotonic clock (CLOCK_MONOTONIC, shared by its processes).
+                        "last_command_monotonic": st.last_command_monotonic,
+                        "safe_state_since_monotonic": st.safe_state_since_monotonic,
+                        "last_command_device_s": st.last_command_device_s,
+                        "safe_state_since_device_s": st.safe_state_since_device_s,
+                        "watchdog_tripped": st.watchdog_tripped,
+                        "events": [(round(t, 4), e) for t, e in list(st.events)[-40:]],
                         "command_rejects": self.command_validator.counters.as_dict(),
                     },
                 }
@@ -255,38 +320,50 @@ class DeviceNode:
             self._emg_seq = (self._emg_seq + 1) & 0xFFFFFFFF
             self._emg_pub.put(encode(EmgFrame(self._emg_seq, time.time_ns(), self.plant.emg_rate_hz, block)))
 
+    def _device_time_s(self, now: float) -> float:
+        """Device time at monotonic ``now`` [s] (the caller holds the lock)."""
+        if self._tick_start is None:
+            return 0.0
+        within = min(max(now - self._tick_start, 0.0), self.period_s)
+        return (self._tick_index - 1) * self.period_s + within
+
     def _run(self) -> None:
         self.status.realtime = make_current_thread_realtime()
         self._emg_every = _emg_block_periods(self.period_s)
         period = self.period_s
-        watchdog_s = self.watchdog_periods * period
+        watchdog_s = self.watchdog_s
         next_deadline = time.monotonic()
         while not self._stop.is_set():
             tick_start = time.monotonic()
             values = self.plant.read()
             with self._lock:
+                self._tick_index += 1
+                self._tick_start = tick_start
                 self._seq = (self._seq + 1) & 0xFFFFFFFF
                 seq = self._seq
                 self._command_event.clear()
                 last = self._latest_command
                 frame = StateFrame(seq, time.time_ns(), self._flags(), last.seq if last else 0, values)
                 answered = last is not None and last.state_seq == seq
-                last_command_at = self.status.last_command_monotonic
+                last_command_dev = self.status.last_command_device_s
+                # What is left of the hold, in device time (which runs with the clock within a tick).
+                hold_left_s = None if last_command_dev is None else watchdog_s - (self._device_time_s(tick_start) - last_command_dev)
             self._state_pub.put(encode(frame))
             if not answered:
                 # Wait for this period's command, but never past the watchdog's deadline.
                 wait_until = tick_start + self.command_wait_fraction * period
-                if last_command_at is not None:
-                    wait_until = min(wait_until, last_command_at + watchdog_s)
+                if hold_left_s is not None:
+                    wait_until = min(wait_until, tick_start + max(hold_left_s, 0.0))
                 wait_s = wait_until - time.monotonic()
                 if wait_s > 0:
                     self._command_event.wait(wait_s)
             with self._lock:
                 st = self.status
                 now = time.monotonic()
-                last_command_at = st.last_command_monotonic
-                # "No valid command for 3 periods", measured on the clock from the last one.
-                tripped = last_command_at is None or now - last_command_at >= watchdog_s - 1e-4 * period
+                device_now = self._device_time_s(now)
+                last_command_at, last_command_dev = st.last_command_monotonic, st.last_command_device_s
+                # "No valid command for the watchdog time", in device time from the last one.
+                tripped = last_command_dev is None or device_now - last_command_dev >= watchdog_s - 1e-4 * period
                 newly_tripped = tripped and not st.watchdog_tripped
                 if newly_tripped:
                     st.events.append((now, "watchdog"))
@@ -294,12 +371,22 @@ class DeviceNode:
                 safe = tripped or st.estop_latched or self._latest_command is None
                 if safe and not st.safe_state:
                     st.safe_state_since_monotonic = now
+                    st.safe_state_since_device_s = device_now
                     st.events.append((now, "safe_state"))
                 st.safe_state = safe
                 command = None if safe else self._latest_command.values
                 if command is not None:
                     st.commands_applied += 1
                 st.ticks += 1
+            if newly_tripped and self.status.commands_applied:
+                rejects = self.command_validator.counters.as_dict()
+                log.warning(
+                    "device %s: watchdog tripped, no valid command for %.0f ms of device time (%.0f ms on the clock;"
+                    " late %d, foreign %d, rejected %s)",
+                    self.device_id, (device_now - (last_command_dev or device_now)) * 1e3,
+                    (now - (last_command_at or now)) * 1e3, self.status.commands_late,
+                    self.status.commands_foreign, {k: v for k, v in rejects.items() if v},
+                )
             if newly_tripped:
                 # The owner is gone: the next session numbers its commands from 1 again,
                 # which the old sequence would reject as reordered for as many periods.
@@ -315,6 +402,7 @@ class DeviceNode:
             elif delay < -period:
                 # Far behind (the machine stalled): count it and re-anchor rather than burst.
                 self.status.overruns += 1
+                self.status.events.append((time.monotonic(), f"overrun {-delay * 1e3:.1f} ms"))
                 next_deadline = time.monotonic()
 
 

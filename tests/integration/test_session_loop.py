@@ -130,9 +130,10 @@ def test_killing_the_backend_puts_the_device_in_its_safe_state(backend, start_de
     st = node.status
     assert st.safe_state and st.watchdog_tripped
     # Commands stopped with the backend (its session worker sees the pipe close);
-    # the device's watchdog times 3 periods from the last command.
-    delay_s = st.safe_state_since_monotonic - st.last_command_monotonic
-    assert 0 < delay_s <= 3.1 * PERIOD_S, delay_s
+    # the device's watchdog times its hold from the last command. Checked on the
+    # device's own time stamps (device time: its periods run), not the test's clock.
+    delay_s = st.safe_state_since_device_s - st.last_command_device_s
+    assert node.watchdog_s - 1e-4 <= delay_s <= node.watchdog_s + PERIOD_S, delay_s
 
 
 def test_live_gain_changes_are_checked_like_the_start(backend, start_device):

@@ -51,5 +51,6 @@ def test_no_server_error_and_responses_match_the_schema(server, openapi_schema):
         try:
             check()
         except Exception as exc:  # collect every operation's failure, then report them all
-            failures.append(f"{operation.method.upper()} {operation.path}: {str(exc)[:500]}")
+            inner = "; ".join(f"{type(e).__name__}: {str(e)[:400]}" for e in getattr(exc, "exceptions", ()))
+            failures.append(f"{operation.method.upper()} {operation.path}: {str(exc)[:500]} [{inner}]")
     assert not failures, "\n".join(failures)

@@ -78,13 +78,13 @@ def test_the_viser_page_draws_the_live_session(backend, cable_device_process, pa
     frame_hz = (later["frames"] - first["frames"]) / elapsed
     print(f"redraws {redraw_hz:.1f}/s for {frame_hz:.1f} telemetry batches/s, {info['viewers']} viewer(s)")
     assert info["viewers"] == 1
-    assert 5.0 <= redraw_hz <= 30.0 + 1.0 / elapsed  # drawn live, never above the cap
+    assert 1.0 <= redraw_hz <= 30.0 + 1.0 / elapsed  # drawn live (about 25/s when idle; the viewer runs at nice 10), never above the cap
     # Only new data is drawn (+1: the two counters are read at slightly different moments).
     assert later["redraws"] - first["redraws"] <= later["frames"] - first["frames"] + 1
 
     close = page.locator(".mantine-Notification-closeButton")  # the "software WebGL" notice of a GPU-less browser
     if close.count():
-        close.first.click()
+        close.first.dispatch_event("click")  # cosmetic: no actionability wait (timed out under load)
     page.wait_for_timeout(500)
     shot = tmp_path / "cable-3d.png"
     page.screenshot(path=str(shot))

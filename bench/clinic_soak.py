@@ -1,0 +1,317 @@
+"""A clinic's day on one server: many sessions at once, rotating, with viewers and CPU hogs.
+
+Runs the backend and one device process per device (as ``rehab run`` does),
+starts ``--per-kind`` sessions on each device kind, attaches ``--viewers``
+WebSocket viewers to each, and every ``--rotate-s`` stops the oldest session
+and starts a new one on its device, while ``--hogs`` CPU-bound processes run
+at normal priority. It prints, per device kind and overall:
+
+* faulted sessions (target 0) and their reasons;
+* missed deadlines as a share of the frames (target < 0.1 %);
+* the period error's p99 as a share of the device's period (target < 10 %),
+  the worst session's and the median session's;
+* deadlines that running sessions missed while another session was starting
+  (target 0), and the longest gap between two commands seen by any device;
+* the machine's CPU steal over the run (from ``/proc/stat``), beside the figures.
+
+    python -m bench.clinic_soak [--duration-s 600] [--per-kind 2] [--viewers 2] [--rotate-s 15] [--hogs 2]
+
+The results go to ``bench/results/clinic_soak.json`` (``--out`` to choose).
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from datetime import datetime, timezone
+from pathlib import Path
+
+import httpx
+import websockets
+
+from bench.session_loop import BENCH_PASSWORD, create_therapist
+
+ROOT = Path(__file__).resolve().parent.parent
+RESULTS = ROOT / "bench" / "results"
+KINDS = (("pneumatic", "rig"), ("knee_exo", "exo"), ("cable", "cable"))
+
+
+def _free_port() -> int:
+    from tests.conftest import free_port
+
+    return free_port()
+
+
+def _steal() -> tuple[int, int]:
+    """(steal jiffies, all jiffies) of the whole machine so far."""
+    with open("/proc/stat") as f:
+        fields = [int(x) for x in f.readline().split()[1:]]
+    return fields[7], sum(fields)
+
+
+def session_body(kind: str, device_id: str, patient_id: int) -> dict:
+    """A session of each kind with the seeds' nominal settings."""
+    if kind == "pneumatic":
+        return {
+            "patient_id": patient_id, "device_id": device_id, "mode": "active-assisted",
+            "gains": {"K_ad_N_per_m": 15000.0, "C_ad_N_s_per_m": 15.0, "M_ad_kg": 0.0},
+            "trajectory": {"kind": "sine", "amplitude_m": 0.02, "frequency_hz": 0.5},
+        }
+    if kind == "knee_exo":
+        return {"patient_id": patient_id, "device_id": device_id, "mode": "active-assisted"}
+    return {"patient_id": patient_id, "device_id": device_id, "mode": "active-resistive"}
+
+
+class _Viewers:
+    """WebSocket viewers on an event loop of their own thread; counts samples per session."""
+
+    def __init__(self, base_ws: str, cookie: str):
+        self.base_ws, self.cookie = base_ws, cookie
+        self.samples: dict[str, int] = {}
+        self.errors = 0
+        self.loop = asyncio.new_event_loop()
+        self._thread = threading.Thread(target=self.loop.run_forever, daemon=True)
+        self._thread.start()
+
+    async def _view(self, session_id: str) -> None:
+        url = f"{self.base_ws}/api/sessions/{session_id}/stream"
+        try:
+            async with websockets.connect(url, max_size=None, additional_headers={"Cookie": self.cookie}) as ws:
+                async for raw in ws:
+                    message = json.loads(raw)
+                    if message["type"] == "telemetry":
+                        self.samples[session_id] = self.samples.get(session_id, 0) + len(message["samples"]["t_s"])
+                    elif message["type"] == "session" and message["session"]["state"] not in ("starting", "running"):
+                        return
+        except (OSError, websockets.WebSocketException):
+            self.errors += 1
+
+    def watch(self, session_id: str, n: int) -> None:
+        for _ in range(n):
+            asyncio.run_coroutine_threadsafe(self._view(session_id), self.loop)
+
+    def close(self) -> None:
+        self.loop.call_soon_threadsafe(self.loop.stop)
+        self._thread.join(timeout=5)
+
+
+def _device_statuses(endpoint: str, site: str, device_ids: list[str]) -> dict[str, dict]:
+    import zenoh
+
+    from hardware.protocol import keys
+    from hardware.zenoh_config import make_config
+
+    out = {}
+    session = zenoh.open(make_config(mode="client", connect=[endpoint]))
+    try:
+        for device_id in device_ids:
+            for reply in session.get(keys.device_key(site, device_id, "info"), timeout=3.0):
+                if reply.ok is not None:
+                    out[device_id] = json.loads(reply.ok.payload.to_bytes())["status"]
+    finally:
+        session.close()
+    return out
+
+
+def _missed(client: httpx.Client, session_ids: list[str]) -> dict[str, int]:
+    out = {}
+    for sid in session_ids:
+        r = client.get(f"/api/sessions/{sid}")
+        if r.status_code == 200 and r.json()["state"] == "running":
+            out[sid] = r.json()["stats"]["missed_deadlines"]
+    return out
+
+
+def run(*, duration_s: float, per_kind: int, viewers: int, rotate_s: float, hogs: int, log=print) -> dict:
+    """Run the soak and return its figures (see the module's text)."""
+    site = f"soak{os.getpid()}"
+    http_port, zenoh_port = _free_port(), _free_port()
+    endpoint = f"tcp/127.0.0.1:{zenoh_port}"
+    data_dir = Path(tempfile.mkdtemp(prefix="rehab-soak-"))
+    env = dict(os.environ, REHAB_SITE=site, REHAB_ZENOH_LISTEN=endpoint, REHAB_DATA_DIR=str(data_dir))
+    quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL, "cwd": ROOT, "env": env}
+    procs = [subprocess.Popen([sys.executable, "-m", "backend.cli", "serve", "--port", str(http_port)], **quiet)]
+    devices = [(kind, f"{prefix}-{i + 1}") for i in range(per_kind) for kind, prefix in KINDS]
+    for kind, device_id in devices:
+        procs.append(subprocess.Popen(
+            [sys.executable, "-m", "hardware.node", "--kind", kind, "--id", device_id, "--site", site, "--connect", endpoint],
+            **quiet,
+        ))
+    hog_procs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(hogs)]
+    client = httpx.Client(base_url=f"http://127.0.0.1:{http_port}", timeout=60)
+    viewer_pool = None
+    sessions: list[dict] = []  # {"id", "kind", "device_id", "live"}
+    start_misses = 0
+    start_misses_by: list[dict] = []
+    refused: list[str] = []
+    try:
+        deadline = time.monotonic() + 60
+        while True:
+            try:
+                if client.get("/api/health").status_code == 200:
+                    break
+            except httpx.TransportError:
+                pass
+            if time.monotonic() > deadline:
+                raise SystemExit("backend did not answer within 60 s")
+            time.sleep(0.2)
+        create_therapist(f"sqlite:///{data_dir / 'rehab.db'}")
+        client.post("/api/auth/login", json={"username": "bench", "password": BENCH_PASSWORD}).raise_for_status()
+        patient = client.post(
+            "/api/patients", json={"name": "Soak", "birth_date": "1970-01-01", "sex": "other", "height_m": 1.7, "mass_kg": 70}
+        )
+        patient.raise_for_status()
+        patient_id = patient.json()["id"]
+        while True:
+            online = {d["id"] for d in client.get("/api/devices").json() if d["online"] and d["kind"]}
+            if all(device_id in online for _, device_id in devices):
+                break
+            if time.monotonic() > deadline:
+                raise SystemExit(f"devices not online within 60 s: {sorted(set(d for _, d in devices) - online)}")
+            time.sleep(0.2)
+        cookie = "; ".join(f"{k}={v}" for k, v in client.cookies.items())
+        viewer_pool = _Viewers(f"ws://127.0.0.1:{http_port}", cookie)
+        steal0 = _steal()
+        t0 = time.monotonic()
+
+        def start(kind: str, device_id: str) -> None:
+            nonlocal start_misses
+            running = [s["id"] for s in sessions if s.get("live")]
+            before = _missed(client, running)
+            r = client.post("/api/sessions", json=session_body(kind, device_id, patient_id))
+            after = _missed(client, running)
+            missed = {sid: after[sid] - before[sid] for sid in before if sid in after and after[sid] > before[sid]}
+            if missed:
+                start_misses += sum(missed.values())
+                start_misses_by.append({"starting": device_id, "t_s": round(time.monotonic() - t0, 1), "missed": missed})
+            if r.status_code != 201:
+                refused.append(f"{device_id}: {r.status_code} {r.text[:200]}")
+                log(f"{time.monotonic() - t0:7.1f} s  start on {device_id} refused: {r.status_code} {r.text[:200]}")
+                return
+            s = r.json()
+            sessions.append({"id": s["id"], "kind": kind, "device_id": device_id, "live": True})
+            viewer_pool.watch(s["id"], viewers)
+            log(f"{time.monotonic() - t0:7.1f} s  started {kind} session on {device_id}")
+
+        for kind, device_id in devices:
+            start(kind, device_id)
+        next_rotation = time.monotonic() + rotate_s
+        end = t0 + duration_s
+        while time.monotonic() < end:
+            time.sleep(max(0.0, min(next_rotation, end) - time.monotonic()))
+            if time.monotonic() >= end:
+                break
+            live = [s for s in sessions if s.get("live")]
+            if live:
+                oldest = live[0]  # sessions are kept in the order they started
+                client.post(f"/api/sessions/{oldest['id']}/stop")
+                oldest["live"] = False
+                start(oldest["kind"], oldest["device_id"])
+            next_rotation += rotate_s
+        elapsed_s = time.monotonic() - t0
+        steal1 = _steal()
+        reads = {s["id"]: client.get(f"/api/sessions/{s['id']}").json() for s in sessions}
+        for s in sessions:
+            if s.get("live"):
+                client.post(f"/api/sessions/{s['id']}/stop")
+        device_status = _device_statuses(endpoint, site, [d for _, d in devices])
+    finally:
+        if viewer_pool is not None:
+            viewer_pool.close()
+        client.close()
+        for p in hog_procs + procs:
+            p.terminate()
+        for p in hog_procs + procs:
+            try:
+                p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+
+    per_kind_out = {}
+    faulted = []
+    for kind, _ in KINDS:
+        rows = [reads[s["id"]] for s in sessions if s["kind"] == kind]
+        if not rows:
+            continue
+        period_s = rows[0]["period_s"]
+        frames = sum(r["stats"]["frames"] for r in rows)
+        missed = sum(r["stats"]["missed_deadlines"] for r in rows)
+        p99s = [r["stats"]["period_error_p99_s"] for r in rows if r["stats"].get("period_error_p99_s") is not None]
+        bad = [f"{r['device_id']}: {r['stop_reason']}" for r in rows if r["state"] == "faulted"]
+        faulted += bad
+        per_kind_out[kind] = {
+            "period_ms": round(period_s * 1e3, 3),
+            "sessions": len(rows),
+            "faulted": len(bad),
+            "frames": frames,
+            "missed_deadlines": missed,
+            "missed_share_percent": round(100.0 * missed / max(1, frames), 4),
+            "period_error_p99_worst_percent_of_period": round(100.0 * max(p99s) / period_s, 2) if p99s else None,
+            "period_error_p99_median_percent_of_period": round(100.0 * statistics.median(p99s) / period_s, 2) if p99s else None,
+            "command_gap_max_ms": max(
+                (round(device_status.get(s["device_id"], {}).get("command_gap_max_s", 0.0) * 1e3, 1)
+                 for s in sessions if s["kind"] == kind), default=None),
+            "viewer_samples": sum(viewer_pool.samples.get(r["id"], 0) for r in rows) if viewer_pool else 0,
+        }
+    frames = sum(k["frames"] for k in per_kind_out.values())
+    missed = sum(k["missed_deadlines"] for k in per_kind_out.values())
+    steal_share = (steal1[0] - steal0[0]) / max(1, steal1[1] - steal0[1])
+    result = {
+        "benchmark": "clinic_soak",
+        "when_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "machine": f"{platform.machine()} {os.cpu_count()} cores, Python {platform.python_version()}",
+        "duration_s": round(elapsed_s, 1),
+        "concurrent_sessions": len(devices),
+        "sessions_run": len(sessions),
+        "viewers_per_session": viewers,
+        "rotate_every_s": rotate_s,
+        "cpu_hogs": hogs,
+        "cpu_steal_percent": round(100.0 * steal_share, 2),
+        "faulted_sessions": len(faulted),
+        "faults": faulted,
+        "refused_starts": refused,
+        "missed_share_percent": round(100.0 * missed / max(1, frames), 4),
+        "missed_during_other_starts": start_misses,
+        "missed_during_other_starts_detail": start_misses_by,
+        "viewer_errors": viewer_pool.errors if viewer_pool else 0,
+        "per_kind": per_kind_out,
+        "targets": {
+            "faulted_sessions": 0, "missed_share_percent": 0.1,
+            "period_error_p99_percent_of_period": 10.0, "missed_during_other_starts": 0,
+        },
+    }
+    worst_p99 = max((k["period_error_p99_worst_percent_of_period"] or 0.0) for k in per_kind_out.values())
+    result["meets_targets"] = (
+        not faulted and not refused and result["missed_share_percent"] < 0.1 and worst_p99 < 10.0 and start_misses == 0
+    )
+    return result
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--duration-s", type=float, default=600.0)
+    parser.add_argument("--per-kind", type=int, default=2, help="concurrent sessions per device kind [2]")
+    parser.add_argument("--viewers", type=int, default=2, help="WebSocket viewers per session [2]")
+    parser.add_argument("--rotate-s", type=float, default=15.0, help="stop one session and start another this often [15]")
+    parser.add_argument("--hogs", type=int, default=2, help="CPU-bound processes at normal priority [2]")
+    parser.add_argument("--out", type=Path, default=RESULTS / "clinic_soak.json")
+    args = parser.parse_args(argv)
+    result = run(duration_s=args.duration_s, per_kind=args.per_kind, viewers=args.viewers, rotate_s=args.rotate_s, hogs=args.hogs)
+    text = json.dumps(result, indent=2)
+    print(text)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(text + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
