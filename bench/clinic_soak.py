@@ -137,7 +137,9 @@ def run(*, duration_s: float, per_kind: int, viewers: int, rotate_s: float, hogs
     http_port, zenoh_port = _free_port(), _free_port()
     endpoint = f"tcp/127.0.0.1:{zenoh_port}"
     data_dir = Path(tempfile.mkdtemp(prefix="rehab-soak-"))
-    env = dict(os.environ, REHAB_SITE=site, REHAB_ZENOH_LISTEN=endpoint, REHAB_DATA_DIR=str(data_dir))
+    # The 3-D viewer (started by the first cable session) on a port of its own, not a `make run`'s 8081.
+    env = dict(os.environ, REHAB_SITE=site, REHAB_ZENOH_LISTEN=endpoint, REHAB_DATA_DIR=str(data_dir),
+               REHAB_VISER_PORT=str(_free_port()))
     quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL, "cwd": ROOT, "env": env}
     procs = [subprocess.Popen([sys.executable, "-m", "backend.cli", "serve", "--port", str(http_port)], **quiet)]
     devices = [(kind, f"{prefix}-{i + 1}") for i in range(per_kind) for kind, prefix in KINDS]

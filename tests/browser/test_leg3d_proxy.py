@@ -98,12 +98,16 @@ def test_a_shared_viewer_watches_the_leg_through_the_backend(backend, cable_devi
     if close.count():  # cosmetic (the screenshot): no actionability wait, which timed out on a loaded machine
         close.first.dispatch_event("click")
     page.wait_for_timeout(500)
-    drawn = iframe.screenshot()
+    # Screenshots of the page clipped to the elements: an element's own screenshot waits for
+    # it to be "stable" over two animation frames, which a WebGL canvas redrawing in software
+    # on a loaded machine did not reach in 30 s.
+    iframe.evaluate("element => element.scrollIntoView()")
+    drawn = page.screenshot(clip=iframe.bounding_box())
     assert _distinct_colours(drawn) > 30, "the 3-D view's canvas looks blank"  # the leg, cables, grid, labels
     card = page.locator(".leg-3d-view")
-    card.scroll_into_view_if_needed()
+    card.evaluate("element => element.scrollIntoView()")
     shot = tmp_path / "leg-3d-proxied.png"
-    card.screenshot(path=str(shot))
+    page.screenshot(path=str(shot), clip=card.bounding_box())
     if os.environ.get("REHAB_SCREENSHOT_DIR"):  # refresh the screenshot committed under docs/
         shutil.copy(shot, Path(os.environ["REHAB_SCREENSHOT_DIR"]) / shot.name)
 

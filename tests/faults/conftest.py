@@ -5,11 +5,13 @@ from __future__ import annotations
 import json
 import time
 
+import pytest
 import zenoh
 
 from bench.clinic_soak import session_body
 from hardware.protocol import keys
 from hardware.zenoh_config import make_config
+from tests.conftest import Backend, free_port
 
 KINDS = {"pneumatic": "rig-1", "knee_exo": "exo-1", "cable": "cable-1"}
 
@@ -45,3 +47,12 @@ def device_status(session: zenoh.Session, site: str, device_id: str, timeout_s: 
                 return json.loads(reply.ok.payload.to_bytes())
         time.sleep(0.2)
     raise AssertionError(f"{device_id} did not answer its info within {timeout_s} s")
+
+
+@pytest.fixture
+def backend(site):
+    """The shared fixture's backend, with the 3-D viewer (started by a cable session) on a
+    port of the test's own rather than the default 8081, which a `make run` may hold."""
+    b = Backend(site, extra_env={"REHAB_VISER_PORT": str(free_port())})
+    yield b
+    b.close()

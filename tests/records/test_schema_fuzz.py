@@ -46,7 +46,10 @@ def test_no_server_error_and_responses_match_the_schema(server, openapi_schema):
             # What the issue asks: no 5xx and responses that match their schema.  Not
             # "every schema-valid body is accepted": validators the schema cannot say
             # (a birth date before 1900, min <= max) rightly answer 422.
-            case.call_and_validate(base_url=backend.url, headers=headers, checks=[not_a_server_error, response_schema_conformance])
+            # A generous timeout (schemathesis' own is 10 s): a stability map or a design on a
+            # machine busy with CPU hogs took longer, and its replay did not ("flaky").
+            case.call_and_validate(base_url=backend.url, headers=headers, checks=[not_a_server_error, response_schema_conformance],
+                                   timeout=120)
 
         try:
             check()
