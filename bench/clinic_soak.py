@@ -182,7 +182,6 @@ def run(*, duration_s: float, per_kind: int, viewers: int, rotate_s: float, hogs
             time.sleep(0.2)
         cookie = "; ".join(f"{k}={v}" for k, v in client.cookies.items())
         viewer_pool = _Viewers(f"ws://127.0.0.1:{http_port}", cookie)
-        steal0 = _steal()
         t0 = time.monotonic()
 
         def start(kind: str, device_id: str) -> None:
@@ -206,8 +205,12 @@ def run(*, duration_s: float, per_kind: int, viewers: int, rotate_s: float, hogs
 
         for kind, device_id in devices:
             start(kind, device_id)
-        next_rotation = time.monotonic() + rotate_s
-        end = t0 + duration_s
+        # The day (its duration, the steal) starts once every session runs: on a busy
+        # machine the first starts alone can take tens of seconds.
+        steal0 = _steal()
+        day_start = time.monotonic()
+        next_rotation = day_start + rotate_s
+        end = day_start + duration_s
         while time.monotonic() < end:
             time.sleep(max(0.0, min(next_rotation, end) - time.monotonic()))
             if time.monotonic() >= end:
@@ -219,7 +222,7 @@ def run(*, duration_s: float, per_kind: int, viewers: int, rotate_s: float, hogs
                 oldest["live"] = False
                 start(oldest["kind"], oldest["device_id"])
             next_rotation += rotate_s
-        elapsed_s = time.monotonic() - t0
+        elapsed_s = time.monotonic() - day_start
         steal1 = _steal()
         reads = {s["id"]: client.get(f"/api/sessions/{s['id']}").json() for s in sessions}
         for s in sessions:

@@ -25,7 +25,7 @@ from hardware.node.cli import DEFAULT_PERIODS_S
 from hardware.node.plant import make_plant
 from hardware.node.runtime import DeviceNode
 from hardware.profiles import load_rig_profile
-from hardware.zenoh_config import free_loopback_endpoint, make_config
+from hardware.zenoh_config import make_config
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -188,13 +188,11 @@ def start_device(request):
     ) -> DeviceNode:
         period_s = period_s or DEFAULT_PERIODS_S[kind]
         plant = make_plant(kind, period_s=period_s, profile=load_rig_profile("seed-002"), patient=patient, seed=seed)
-        endpoint = free_loopback_endpoint()
         node = DeviceNode(
             plant,
             device_id=device_id,
             site=backend.site,
-            zenoh_config=make_config(mode="peer", listen=[endpoint], connect=[backend.zenoh_endpoint], peer_links="accept"),
-            control_endpoint=endpoint,
+            zenoh_config=make_config(mode="peer", connect=[backend.zenoh_endpoint]),
         )
         node.start()
         nodes.append(node)

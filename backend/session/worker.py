@@ -77,14 +77,7 @@ def _worker_main(spec: WorkerSpec, conn: Connection) -> None:
     # policy: at FIFO it would hold the CPUs away from the running sessions'
     # frames (hardware.realtime). Only the loop and Zenoh's threads go real-time, after.
     threads_before = thread_ids()
-    # A link of its own to its device only (no listener, no gossip): a new worker
-    # opens no link into other devices or workers (hardware.zenoh_config).
-    device_endpoint = spec.device_info.get("control_endpoint")
-    if device_endpoint:
-        config = make_config(mode="peer", listen=[], connect=[*spec.zenoh_connect, device_endpoint], peer_links="configured")
-    else:  # a node that does not say where it listens: reach it through gossip
-        config = make_config(mode="peer", connect=list(spec.zenoh_connect))
-    session = zenoh.open(config)
+    session = zenoh.open(make_config(mode="peer", connect=list(spec.zenoh_connect)))
     runner = SessionRunner(
         session=session,
         site=spec.site,

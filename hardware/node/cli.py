@@ -11,7 +11,7 @@ from hardware.node.plant import CABLE_PERIOD_S, KNEE_EXO_PERIOD_S, make_plant
 from hardware.node.runtime import DeviceNode
 from hardware.profiles import load_rig_profile
 from hardware.protocol.keys import DEFAULT_SITE
-from hardware.zenoh_config import DEFAULT_ROUTER_ENDPOINT, free_loopback_endpoint, make_config
+from hardware.zenoh_config import DEFAULT_ROUTER_ENDPOINT, make_config
 
 __all__ = ["add_arguments", "run", "main"]
 
@@ -44,11 +44,9 @@ def run(args: argparse.Namespace) -> int:
     period_s = args.period_s or DEFAULT_PERIODS_S[args.kind]
     profile = load_rig_profile(args.profile)
     plant = make_plant(args.kind, period_s=period_s, profile=profile, patient=args.patient, seed=args.seed)
-    # Its session's worker links to it directly, on this endpoint (the node's info says it).
-    endpoint = free_loopback_endpoint()
-    config = make_config(mode="peer", listen=[endpoint], connect=args.connect or [DEFAULT_ROUTER_ENDPOINT], peer_links="accept")
+    config = make_config(mode="peer", connect=args.connect or [DEFAULT_ROUTER_ENDPOINT])
     node = DeviceNode(
-        plant, device_id=args.device_id, site=args.site, zenoh_config=config, control_endpoint=endpoint,
+        plant, device_id=args.device_id, site=args.site, zenoh_config=config,
         watchdog_s=None if args.watchdog_ms is None else args.watchdog_ms * 1e-3,
     )
     done = threading.Event()

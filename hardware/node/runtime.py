@@ -113,9 +113,6 @@ class DeviceNode:
         :data:`~hardware.node.watchdog.MAX_WATCHDOG_S`.
     command_wait_fraction : float
         Share of the period to wait for the command answering this period's state.
-    control_endpoint : str, optional
-        Where the node listens (one of its config's ``listen`` endpoints); its
-        info tells the session workers, which link to it there directly.
     """
 
     def __init__(
@@ -127,7 +124,6 @@ class DeviceNode:
         zenoh_config: zenoh.Config,
         watchdog_s: float | None = None,
         command_wait_fraction: float = 0.8,
-        control_endpoint: str | None = None,
     ):
         self.plant = plant
         self.device_id = keys.validate_name(device_id)
@@ -139,7 +135,6 @@ class DeviceNode:
             raise ValueError(f"watchdog {watchdog_s} s outside (0, {MAX_WATCHDOG_S}] s")
         self.watchdog_s = float(watchdog_s)
         self.command_wait_fraction = command_wait_fraction
-        self.control_endpoint = control_endpoint
         self._zenoh_config = zenoh_config
         self.status = NodeStatus()
         # A late command is dropped, not taken (the one held is newer information
@@ -264,7 +259,6 @@ class DeviceNode:
                     "device_id": self.device_id,
                     "site": self.site,
                     "watchdog_s": self.watchdog_s,
-                    "control_endpoint": self.control_endpoint,
                     "command_wait_fraction": self.command_wait_fraction,
                     "state_channels": self.plant.state_schema.as_dict(),
                     "command_channels": self.plant.command_schema.as_dict(),

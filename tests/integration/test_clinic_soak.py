@@ -18,5 +18,5 @@ def test_a_short_clinic_day_faults_no_session(tmp_path):
     (tmp_path / "clinic_soak.json").write_text(json.dumps(result, indent=2))
     print(json.dumps({k: result[k] for k in ("faulted_sessions", "missed_share_percent", "cpu_steal_percent", "per_kind")}, indent=1))
     assert result["faults"] == [] and result["refused_starts"] == [], result
-    assert result["sessions_run"] >= 5  # 3 at the start, then a rotation every 10 s
+    assert result["sessions_run"] >= 4  # 3 at the start, then a rotation every 10 s (30 s from the last start)
     assert all(k["viewer_samples"] > 0 for k in result["per_kind"].values()), result["per_kind"]

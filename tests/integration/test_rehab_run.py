@@ -39,7 +39,8 @@ def test_rehab_run_lists_one_simulated_device_of_each_kind(site, tmp_path):
         lines = [process.stdout.readline().strip() for _ in range(2)]
         assert f"Rehab console: http://127.0.0.1:{http_port}" in lines
         online: dict[str, str] = {}
-        while time.monotonic() - started < 90.0 and len(online) < 3:
+        kinds = {"pneumatic", "knee_exo", "cable"}
+        while time.monotonic() - started < 90.0 and set(online) != kinds:  # listed and their info read
             try:
                 if not client.cookies:
                     client.post("/api/auth/login", json={"username": "admin", "password": PASSWORD})
