@@ -78,7 +78,8 @@ def test_the_viser_page_draws_the_live_session(backend, cable_device_process, pa
     frame_hz = (later["frames"] - first["frames"]) / elapsed
     print(f"redraws {redraw_hz:.1f}/s for {frame_hz:.1f} telemetry batches/s, {info['viewers']} viewer(s)")
     assert info["viewers"] == 1
-    assert 1.0 <= redraw_hz <= 30.0 + 1.0 / elapsed  # drawn live (about 25/s when idle; the viewer runs at nice 10), never above the cap
+    # Never above the cap: +2 redraws, as each of the two status reads can fall either side of a redraw.
+    assert 1.0 <= redraw_hz <= 30.0 + 2.0 / elapsed  # drawn live (about 25/s when idle; the viewer runs at nice 10)
     # Only new data is drawn (+1: the two counters are read at slightly different moments).
     assert later["redraws"] - first["redraws"] <= later["frames"] - first["frames"] + 1
 
