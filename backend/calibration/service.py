@@ -116,6 +116,11 @@ class CalibrationProgress:
         with self._lock:
             return set(self._rows)
 
+    def snapshot(self) -> dict[int, dict]:
+        """Copies of every running calibration's progress, by id."""
+        with self._lock:
+            return {i: dict(row) for i, row in self._rows.items()}
+
     def finish(self, calibration_id: int) -> None:
         with self._lock:
             self._rows.pop(calibration_id, None)

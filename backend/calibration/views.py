@@ -160,8 +160,10 @@ async def create_route(patient_id: PathId, spec: CalibrationCreate, request: Req
 def list_route(patient_id: PathId, request: Request, db: Session = Depends(get_db), user: User = Depends(anyone)):
     """The patient's calibrations, newest first (no plot series)."""
     patient = _patient(db, user, patient_id)
-    progress = progress_of(request.app)
-    mark_stale(db, running_here=progress.running(), patient_id=patient.id)
+    # Progress before the rows: a run ends by committing its row, then dropping its
+    # progress, so a row read after its progress is never "running" without one.
+    progress = progress_of(request.app).snapshot()
+    mark_stale(db, running_here=set(progress), patient_id=patient.id)
     rows = [_read(row, detail=False, progress=progress.get(row.id)) for row in history(db, patient_id=patient.id)]
     record(db, action="patient.calibration.read", actor=user, target_type="patient", target_id=patient.id,
            patient_id=patient.id, ip=client_ip(request))
@@ -174,11 +176,11 @@ def read_route(patient_id: PathId, calibration_id: PathId, request: Request, db:
                user: User = Depends(anyone)):
     """One calibration with its fit, held-out error and measured-versus-fitted series."""
     patient = _patient(db, user, patient_id)
+    progress = progress_of(request.app).snapshot()  # before the row, as in list_route
     row = db.get(CableCalibration, calibration_id)
     if row is None or row.patient_id != patient.id:
         raise HTTPException(404, "unknown calibration")
-    progress = progress_of(request.app)
-    if mark_stale(db, running_here=progress.running(), patient_id=patient.id):
+    if mark_stale(db, running_here=set(progress), patient_id=patient.id):
         db.refresh(row)
     found = _read(row, detail=True, progress=progress.get(row.id))
     record(db, action="patient.calibration.read", actor=user, target_type="cable_calibration", target_id=row.id,
