@@ -16,6 +16,7 @@ import time
 import importlib
 
 from hardware.node import cli as device_cli
+from hardware.realtime import choose_cpu
 
 __all__ = ["main"]
 
@@ -98,8 +99,11 @@ def _run(args: argparse.Namespace) -> int:
     _first_admin(settings)
     connect = [arg for endpoint in settings.worker_endpoints() for arg in ("--connect", endpoint)]
     children = []
-    for kind, device_id in SIMULATED_DEVICES:
-        cmd = [sys.executable, "-m", "hardware.node", "--kind", kind, "--id", device_id, "--site", settings.site, *connect]
+    for index, (kind, device_id) in enumerate(SIMULATED_DEVICES):
+        # Spread over the CPUs, each beside its sessions' workers (hardware.realtime).
+        cpu = choose_cpu(device_id, index)
+        cmd = [sys.executable, "-m", "hardware.node", "--kind", kind, "--id", device_id, "--site", settings.site, *connect,
+               "--cpu", "none" if cpu is None else str(cpu)]
         children.append(subprocess.Popen(cmd, preexec_fn=_die_with_parent))
     try:
         return _serve(args)

@@ -14,7 +14,7 @@ at normal priority. It prints, per device kind and overall:
   (target 0), and the longest gap between two commands seen by any device;
 * the machine's CPU steal over the run (from ``/proc/stat``), beside the figures.
 
-    python -m bench.clinic_soak [--duration-s 600] [--per-kind 2] [--viewers 2] [--rotate-s 15] [--hogs 2]
+    python -m bench.clinic_soak [--duration-s 600] [--per-kind 2] [--viewers 2] [--rotate-s 15] [--hogs 2] [--logs DIR]
 
 The results go to ``bench/results/clinic_soak.json`` (``--out`` to choose).
 """
@@ -39,6 +39,7 @@ import httpx
 import websockets
 
 from bench.session_loop import BENCH_PASSWORD, create_therapist
+from hardware.realtime import choose_cpu
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "bench" / "results"
@@ -131,7 +132,8 @@ def _missed(client: httpx.Client, session_ids: list[str]) -> dict[str, int]:
     return out
 
 
-def run(*, duration_s: float, per_kind: int, viewers: int, rotate_s: float, hogs: int, log=print) -> dict:
+def run(*, duration_s: float, per_kind: int, viewers: int, rotate_s: float, hogs: int, logs: Path | None = None,
+        log=print) -> dict:
     """Run the soak and return its figures (see the module's text)."""
     site = f"soak{os.getpid()}"
     http_port, zenoh_port = _free_port(), _free_port()
@@ -140,13 +142,22 @@ def run(*, duration_s: float, per_kind: int, viewers: int, rotate_s: float, hogs
     # The 3-D viewer (started by the first cable session) on a port of its own, not a `make run`'s 8081.
     env = dict(os.environ, REHAB_SITE=site, REHAB_ZENOH_LISTEN=endpoint, REHAB_DATA_DIR=str(data_dir),
                REHAB_VISER_PORT=str(_free_port()))
-    quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL, "cwd": ROOT, "env": env}
-    procs = [subprocess.Popen([sys.executable, "-m", "backend.cli", "serve", "--port", str(http_port)], **quiet)]
+    if logs is not None:
+        logs.mkdir(parents=True, exist_ok=True)
+
+    def output(name: str) -> dict:
+        # Each process's log to a file of its own with --logs, otherwise nowhere.
+        err = open(logs / f"{name}.log", "wb") if logs is not None else subprocess.DEVNULL
+        return {"stdout": err, "stderr": err, "cwd": ROOT, "env": env}
+
+    procs = [subprocess.Popen([sys.executable, "-m", "backend.cli", "serve", "--port", str(http_port)], **output("backend"))]
     devices = [(kind, f"{prefix}-{i + 1}") for i in range(per_kind) for kind, prefix in KINDS]
-    for kind, device_id in devices:
+    for index, (kind, device_id) in enumerate(devices):
+        cpu = choose_cpu(device_id, index)  # spread over the CPUs, as `rehab run` does
         procs.append(subprocess.Popen(
-            [sys.executable, "-m", "hardware.node", "--kind", kind, "--id", device_id, "--site", site, "--connect", endpoint],
-            **quiet,
+            [sys.executable, "-m", "hardware.node", "--kind", kind, "--id", device_id, "--site", site, "--connect", endpoint,
+             "--cpu", "none" if cpu is None else str(cpu)],
+            **output(f"device-{device_id}"),
         ))
     hog_procs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(hogs)]
     client = httpx.Client(base_url=f"http://127.0.0.1:{http_port}", timeout=60)
@@ -309,8 +320,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--rotate-s", type=float, default=15.0, help="stop one session and start another this often [15]")
     parser.add_argument("--hogs", type=int, default=2, help="CPU-bound processes at normal priority [2]")
     parser.add_argument("--out", type=Path, default=RESULTS / "clinic_soak.json")
+    parser.add_argument("--logs", type=Path, default=None,
+                        help="write the backend's and each device's log to this folder (with RUST_LOG, Zenoh's too)")
     args = parser.parse_args(argv)
-    result = run(duration_s=args.duration_s, per_kind=args.per_kind, viewers=args.viewers, rotate_s=args.rotate_s, hogs=args.hogs)
+    result = run(duration_s=args.duration_s, per_kind=args.per_kind, viewers=args.viewers, rotate_s=args.rotate_s,
+                 hogs=args.hogs, logs=args.logs)
     text = json.dumps(result, indent=2)
     print(text)
     args.out.parent.mkdir(parents=True, exist_ok=True)

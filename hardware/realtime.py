@@ -19,6 +19,7 @@ frames between the loop and the network.
 
 from __future__ import annotations
 
+import hashlib
 import logging
 import os
 import threading
@@ -27,10 +28,15 @@ __all__ = [
     "LOOP_PRIORITY",
     "ZENOH_PRIORITY",
     "SUPPORT_PRIORITY",
+    "PLANT_PRIORITY",
     "make_current_thread_realtime",
     "promote_zenoh_threads",
     "thread_ids",
     "lower_process_priority",
+    "boot_id",
+    "choose_cpu",
+    "pin_process_to_cpu",
+    "colocated_cpu",
 ]
 
 log = logging.getLogger(__name__)
@@ -44,6 +50,9 @@ ZENOH_PRIORITY = 45
 #: telemetry thread). They hold the GIL now and then, so they must not wait
 #: behind normal processes while holding it (a priority inversion).
 SUPPORT_PRIORITY = 40
+#: A simulated device's physics, once its period's frames are out: still above every
+#: normal process (it must finish within the period), below every frame's path.
+PLANT_PRIORITY = 30
 
 # Names zenoh's runtime gives its threads (tokio pools: application, network,
 # acceptor, transmit and receive); Python threads are unnamed.
@@ -123,3 +132,79 @@ def lower_process_priority(niceness: int = 10) -> None:
         os.setpriority(os.PRIO_PROCESS, 0, niceness)
     except (AttributeError, OSError):
         pass
+
+
+# -- one CPU for a simulated device and its session ---------------------------------
+#
+# This VM's host caps its CPU time: with both vCPUs busy, one of them is now and
+# then descheduled for a whole 100 ms quota period (a perf sched trace shows no
+# event at all on that CPU for 100.5-101.5 ms; each of the soak's faults was one).
+# Every thread that is on, or woken onto, that vCPU waits for it. A simulated
+# device on the healthy vCPU then sees its worker fall silent for longer than any
+# watchdog we may choose, and trips. A simulated device is part of the machine it
+# runs on, so it should share that machine's stalls, as it does when the whole VM
+# stops (the node's watchdog counts device time): the node and its session's
+# worker are pinned to the same CPU, and a stall of that CPU stops both.
+# A real device has a CPU of its own, and there such a stall is a fault.
+
+
+def boot_id() -> str | None:
+    """This machine's boot id (``/proc/sys/kernel/random/boot_id``), None where absent."""
+    try:
+        with open("/proc/sys/kernel/random/boot_id") as f:
+            return f.read().strip()
+    except OSError:
+        return None
+
+
+def _allowed_cpus() -> list[int]:
+    try:
+        return sorted(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return []
+
+
+def choose_cpu(name: str, index: int | None = None) -> int | None:
+    """The CPU a device node named ``name`` pins itself to, None on a 1-CPU machine.
+
+    ``index`` (the device's place in a list started together, as ``rehab run``
+    does) spreads devices round-robin; without it the CPU follows from a hash
+    of the name, so a node restarted alone lands where it was.
+    """
+    cpus = _allowed_cpus()
+    if len(cpus) < 2:
+        return None
+    if index is None:
+        index = int.from_bytes(hashlib.sha256(name.encode()).digest()[:4], "big")
+    return cpus[index % len(cpus)]
+
+
+def pin_process_to_cpu(cpu: int) -> bool:
+    """Pin every thread of this process, and the threads they start later, to ``cpu``.
+
+    Returns False (and changes nothing further) where the CPU is not allowed.
+    """
+    try:
+        os.sched_setaffinity(0, {cpu})  # the calling thread: threads it starts inherit it
+        for tid in thread_ids():
+            try:
+                os.sched_setaffinity(tid, {cpu})
+            except OSError:  # the thread ended meanwhile
+                pass
+        return True
+    except (AttributeError, OSError, ValueError) as exc:
+        log.warning("could not pin to CPU %s (%s)", cpu, exc)
+        return False
+
+
+def colocated_cpu(device_info: dict) -> int | None:
+    """The CPU to share with a device, from its ``info``: only a node on this machine.
+
+    A node reports ``placement: {"boot_id", "cpu"}`` once it has pinned itself;
+    a device on another machine (another boot id) or unpinned gives None.
+    """
+    placement = device_info.get("placement") or {}
+    cpu = placement.get("cpu")
+    if cpu is None or placement.get("boot_id") != boot_id() or cpu not in _allowed_cpus():
+        return None
+    return int(cpu)

@@ -32,6 +32,9 @@ def make_config(
     """
     if mode not in ("router", "peer", "client"):
         raise ValueError(f"unknown zenoh mode {mode!r}")
+    # Zenoh's own log (links opened and closed, frames dropped) goes to stderr only when
+    # RUST_LOG asks for it, e.g. RUST_LOG=zenoh_transport=debug; otherwise it stays silent.
+    zenoh.try_init_log_from_env()
     config = zenoh.Config()
     config.insert_json5("mode", json.dumps(mode))
     config.insert_json5("scouting/multicast/enabled", "false")

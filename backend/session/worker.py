@@ -43,7 +43,14 @@ from hardware.protocol.frames import (
     decode,
     encode,
 )
-from hardware.realtime import SUPPORT_PRIORITY, make_current_thread_realtime, promote_zenoh_threads, thread_ids
+from hardware.realtime import (
+    SUPPORT_PRIORITY,
+    colocated_cpu,
+    make_current_thread_realtime,
+    pin_process_to_cpu,
+    promote_zenoh_threads,
+    thread_ids,
+)
 from hardware.zenoh_config import make_config
 
 __all__ = ["WorkerSpec", "SessionProcess"]
@@ -76,6 +83,11 @@ def _worker_main(spec: WorkerSpec, conn: Connection) -> None:
     # Start-up (opening Zenoh, building the law, the GC pass) at the normal
     # policy: at FIFO it would hold the CPUs away from the running sessions'
     # frames (hardware.realtime). Only the loop and Zenoh's threads go real-time, after.
+    # Beside a simulated device on this machine, on its CPU: a stall of that CPU
+    # (the host's, see hardware.realtime) then stops both, not the worker alone.
+    cpu = colocated_cpu(spec.device_info)
+    if cpu is not None and pin_process_to_cpu(cpu):
+        log.info("session on %s: on CPU %d, beside its device", spec.device_id, cpu)
     threads_before = thread_ids()
     session = zenoh.open(make_config(mode="peer", connect=list(spec.zenoh_connect)))
     runner = SessionRunner(

@@ -11,6 +11,7 @@ from hardware.node.plant import CABLE_PERIOD_S, KNEE_EXO_PERIOD_S, make_plant
 from hardware.node.runtime import DeviceNode
 from hardware.profiles import load_rig_profile
 from hardware.protocol.keys import DEFAULT_SITE
+from hardware.realtime import choose_cpu, pin_process_to_cpu
 from hardware.zenoh_config import DEFAULT_ROUTER_ENDPOINT, make_config
 
 __all__ = ["add_arguments", "run", "main"]
@@ -34,9 +35,25 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--seed", type=int, default=0, help="sensor-noise seed [0]")
     parser.add_argument(
+        "--cpu", default="auto",
+        help="pin the node to this CPU (a session's worker on this machine joins it), 'auto' to pick one"
+             " from the id, 'none' not to pin [auto]",
+    )
+    parser.add_argument(
         "--watchdog-ms", type=float, default=None,
         help="time without a valid command before the safe state, at most 100 ms [the kind's: pneumatic 96, knee_exo 80, cable 80]",
     )
+
+
+def _cpu(value: str, name: str) -> int | None:
+    if value == "none":
+        return None
+    if value == "auto":
+        return choose_cpu(name)
+    try:
+        return int(value)
+    except ValueError:
+        raise SystemExit(f"--cpu: expected a CPU number, 'auto' or 'none', not {value!r}") from None
 
 
 def run(args: argparse.Namespace) -> int:
@@ -45,9 +62,12 @@ def run(args: argparse.Namespace) -> int:
     profile = load_rig_profile(args.profile)
     plant = make_plant(args.kind, period_s=period_s, profile=profile, patient=args.patient, seed=args.seed)
     config = make_config(mode="peer", connect=args.connect or [DEFAULT_ROUTER_ENDPOINT])
+    cpu = _cpu(args.cpu, f"{args.site}/{args.device_id}")
+    if cpu is not None and not pin_process_to_cpu(cpu):
+        cpu = None
     node = DeviceNode(
         plant, device_id=args.device_id, site=args.site, zenoh_config=config,
-        watchdog_s=None if args.watchdog_ms is None else args.watchdog_ms * 1e-3,
+        watchdog_s=None if args.watchdog_ms is None else args.watchdog_ms * 1e-3, cpu=cpu,
     )
     done = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: done.set())

@@ -53,7 +53,14 @@ from hardware.protocol.frames import (
     encode,
 )
 from hardware.protocol.validate import FrameValidator
-from hardware.realtime import make_current_thread_realtime, promote_zenoh_threads, thread_ids
+from hardware.realtime import (
+    LOOP_PRIORITY,
+    PLANT_PRIORITY,
+    boot_id,
+    make_current_thread_realtime,
+    promote_zenoh_threads,
+    thread_ids,
+)
 
 __all__ = ["NodeStatus", "DeviceNode"]
 
@@ -113,6 +120,10 @@ class DeviceNode:
         :data:`~hardware.node.watchdog.MAX_WATCHDOG_S`.
     command_wait_fraction : float
         Share of the period to wait for the command answering this period's state.
+    cpu : int, optional
+        The CPU this node's process is pinned to (:func:`hardware.realtime.pin_process_to_cpu`,
+        done by the command line), told in ``info`` so that a session's worker on this
+        machine pins itself beside it.
     """
 
     def __init__(
@@ -124,8 +135,10 @@ class DeviceNode:
         zenoh_config: zenoh.Config,
         watchdog_s: float | None = None,
         command_wait_fraction: float = 0.8,
+        cpu: int | None = None,
     ):
         self.plant = plant
+        self.cpu = cpu
         self.device_id = keys.validate_name(device_id)
         self.site = keys.validate_name(site)
         self.period_s = float(plant.info()["period_s"])
@@ -179,7 +192,8 @@ class DeviceNode:
         promote_zenoh_threads(started_since=threads_before)
         self._thread = threading.Thread(target=self._run, name=f"device-{self.device_id}", daemon=True)
         self._thread.start()
-        log.info("device node %s/%s up, period %.4f s", self.site, self.device_id, self.period_s)
+        log.info("device node %s/%s up, period %.4f s, CPU %s", self.site, self.device_id, self.period_s,
+                 "any" if self.cpu is None else self.cpu)
 
     def stop(self) -> None:
         """Stop the loop (the plant is left in its safe state) and close Zenoh."""
@@ -262,6 +276,8 @@ class DeviceNode:
                     "command_wait_fraction": self.command_wait_fraction,
                     "state_channels": self.plant.state_schema.as_dict(),
                     "command_channels": self.plant.command_schema.as_dict(),
+                    # Where the node runs, for a worker on the same machine to share its CPU.
+                    "placement": None if self.cpu is None else {"boot_id": boot_id(), "cpu": self.cpu},
                     "status": {
                         "ticks": st.ticks,
                         "overruns": st.overruns,
@@ -322,7 +338,7 @@ class DeviceNode:
         return (self._tick_index - 1) * self.period_s + within
 
     def _run(self) -> None:
-        self.status.realtime = make_current_thread_realtime()
+        self.status.realtime = realtime = make_current_thread_realtime()
         self._emg_every = _emg_block_periods(self.period_s)
         period = self.period_s
         watchdog_s = self.watchdog_s
@@ -386,9 +402,15 @@ class DeviceNode:
                 # which the old sequence would reject as reordered for as many periods.
                 self.command_validator.reset_sequence()
             self.plant.write(command)
+            # The frames of this period are out and in. A simulator's physics (the knee's
+            # takes about a millisecond) runs below every loop and Zenoh thread, so that it
+            # never holds another session's frames: the CPU is shared with them (hardware.realtime).
+            lowered = realtime and make_current_thread_realtime(PLANT_PRIORITY)
             self.plant.advance(period)
             if self._emg_pub is not None and self.status.ticks % self._emg_every == 0:
                 self._publish_emg()
+            if lowered:
+                make_current_thread_realtime(LOOP_PRIORITY)
             next_deadline += period
             delay = next_deadline - time.monotonic()
             if delay > 0:
