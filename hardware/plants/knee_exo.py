@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
+from functools import cached_property
 
 __all__ = [
     "KneeExoParams",
@@ -88,15 +89,30 @@ class KneeExoParams:
             if value < 0 or (value == 0 and name.startswith(("L1", "L2", "m2", "I2", "K_s"))):
                 raise ValueError(f"{name} must be positive, got {value}")
 
-    @property
+    # Cached: the simulator evaluates these some 10^4 times a second (the values are
+    # computed once per parameter set, exactly as before).
+    @cached_property
     def R(self) -> float:
         """``R = -L2/L1`` of eq. 26."""
         return -self.L2_m / self.L1_m
 
-    @property
+    @cached_property
     def L_e0_m(self) -> float:
         """SEA length standing upright (eq. 30)."""
         return math.hypot(self.p1_m + self.p2_m, self.q1_m - self.q2_m)
+
+    @cached_property
+    def _shank_terms(self) -> tuple[float, float, float]:
+        # mc, h = mc L1 and gamma2 of the knee equation (_knee_terms).
+        mc = self.m2_kg * self.Lcg2_m + self.m3_kg * self.L2_m
+        return mc, mc * self.L1_m, self.I2_kg_m2 + self.m2_kg * self.Lcg2_m**2 + self.m3_kg * self.L2_m**2
+
+    @cached_property
+    def _sea_thigh_terms_m(self) -> tuple[float, float]:
+        # The thigh's share of eq. 18's vector at phi1 = pi/2 (see _sea_vector).
+        phi1 = math.pi / 2
+        return (self.q1_m * math.sin(phi1) + self.p1_m * math.cos(phi1),
+                -self.q1_m * math.cos(phi1) + self.p1_m * math.sin(phi1))
 
 
 #: Table 1 of seed 000, combined values.
@@ -153,11 +169,25 @@ def phi2_from_knee_angle(phi_h: float, p: KneeExoParams = TABLE1) -> float:
 
 
 def _sea_vector(phi_h: float, p: KneeExoParams) -> tuple[float, float]:
-    # Eq. 18 depends only on phi2 - phi1: evaluate it at phi1 = pi/2.
-    phi1, phi2 = math.pi / 2, math.pi / 2 + phi_h
-    vx = p.q1_m * math.sin(phi1) + p.p1_m * math.cos(phi1) + p.p2_m * math.cos(phi2) - p.q2_m * math.sin(phi2)
-    vy = -p.q1_m * math.cos(phi1) + p.p1_m * math.sin(phi1) + p.p2_m * math.sin(phi2) + p.q2_m * math.cos(phi2)
+    # Eq. 18 depends only on phi2 - phi1: evaluate it at phi1 = pi/2 (the thigh's
+    # terms are then constants, summed in the same order as written out in full).
+    phi2 = math.pi / 2 + phi_h
+    thigh_x, thigh_y = p._sea_thigh_terms_m
+    c2, s2 = math.cos(phi2), math.sin(phi2)
+    vx = thigh_x + p.p2_m * c2 - p.q2_m * s2
+    vy = thigh_y + p.p2_m * s2 + p.q2_m * c2
     return vx, vy
+
+
+def _sea_length_and_arm(phi_h: float, p: KneeExoParams) -> tuple[float, float]:
+    """:func:`sea_length_change_m` and :func:`sea_lever_arm_m` from one evaluation of eq. 18."""
+    vx, vy = _sea_vector(phi_h, p)
+    phi2 = math.pi / 2 + phi_h
+    c2, s2 = math.cos(phi2), math.sin(phi2)
+    dvx = -p.p2_m * s2 - p.q2_m * c2
+    dvy = p.p2_m * c2 - p.q2_m * s2
+    length = math.hypot(vx, vy)
+    return length - p.L_e0_m, (vx * dvx + vy * dvy) / length
 
 
 def sea_length_change_m(phi_h: float, p: KneeExoParams = TABLE1) -> float:
@@ -192,15 +222,14 @@ def sea_force_N(dL_m: float, dL_rate_m_s: float, x_m: float, x_m_rate_m_s: float
     return p.K_s_N_per_m * (dL_m - x_m) + p.B_s_N_s_per_m * (dL_rate_m_s - x_m_rate_m_s)
 
 
-def _knee_terms(phi2: float, phi2_d: float, p: KneeExoParams):
-    """Effective inertia on phi2_dd and the velocity/gravity/damping terms of the knee equation."""
-    phi1, c_a = thigh_angle(phi2, p)
+def _knee_terms(phi2: float, phi2_d: float, p: KneeExoParams, thigh: tuple[float, float] | None = None):
+    """Effective inertia on phi2_dd and the velocity/gravity/damping terms of the knee equation
+    (``thigh``: :func:`thigh_angle` of ``phi2`` if the caller has it)."""
+    phi1, c_a = thigh_angle(phi2, p) if thigh is None else thigh
     phi1_d = c_a * phi2_d
     c_b = (p.R * phi2_d * phi2_d * math.cos(phi2) - phi1_d * phi1_d * math.cos(phi1)) / math.sin(phi1)  # eq. 28
     rel = phi2 - phi1
-    mc = p.m2_kg * p.Lcg2_m + p.m3_kg * p.L2_m
-    h = mc * p.L1_m
-    gamma2 = p.I2_kg_m2 + p.m2_kg * p.Lcg2_m**2 + p.m3_kg * p.L2_m**2
+    mc, h, gamma2 = p._shank_terms
     inertia = gamma2 + h * c_a * math.cos(rel)
     rest = (
         h * (c_b * math.cos(rel) + phi1_d * phi1_d * math.sin(rel))
@@ -248,13 +277,15 @@ def knee_torque_N_m(
 
 
 def knee_acceleration(
-    phi2: float, phi2_d: float, tau_h_N_m: float, x_m: float, x_m_rate: float, p: KneeExoParams = TABLE1
+    phi2: float, phi2_d: float, tau_h_N_m: float, x_m: float, x_m_rate: float, p: KneeExoParams = TABLE1,
+    thigh: tuple[float, float] | None = None,
 ) -> tuple[float, float]:
-    """Forward dynamics: ``(phi2_dd, F_e)`` for the muscle torque and the motor input."""
-    inertia, rest, phi1, phi1_d = _knee_terms(phi2, phi2_d, p)
+    """Forward dynamics: ``(phi2_dd, F_e)`` for the muscle torque and the motor input
+    (``thigh``: :func:`thigh_angle` of ``phi2`` if the caller has it)."""
+    inertia, rest, phi1, phi1_d = _knee_terms(phi2, phi2_d, p, thigh)
     phi_h = phi2 - phi1
-    arm = sea_lever_arm_m(phi_h, p)
-    force = sea_force_N(sea_length_change_m(phi_h, p), arm * (phi2_d - phi1_d), x_m, x_m_rate, p)
+    dL, arm = _sea_length_and_arm(phi_h, p)
+    force = sea_force_N(dL, arm * (phi2_d - phi1_d), x_m, x_m_rate, p)
     return (tau_h_N_m - rest - force * arm) / inertia, force
 
 

@@ -370,9 +370,10 @@ class KneeExoSimulator:
 
     def _deriv(self, phi2: float, phi2_d: float, tau_h: float) -> tuple[float, float]:
         p = self.config.plant
-        phi1, d1 = thigh_angle(phi2, p)
+        thigh = thigh_angle(phi2, p)
+        phi1, d1 = thigh
         stop = self._end_stop(phi2 - phi1, (1.0 - d1) * phi2_d)
-        acc, force = knee_acceleration(phi2, phi2_d, tau_h + stop, self.x_m, self.x_m_rate, p)
+        acc, force = knee_acceleration(phi2, phi2_d, tau_h + stop, self.x_m, self.x_m_rate, p, thigh)
         return acc, force
 
     def _substep(self, dt: float) -> None:
