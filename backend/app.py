@@ -85,6 +85,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             database=db,
             recordings_dir=settings.recordings_dir,
             link_timeout_s=settings.link_timeout_s,
+            min_free_recording_bytes=settings.min_free_recording_mb * 1e6,
             rig_profile=settings.rig_profile,
             allow_unstable_on_simulators=settings.allow_unstable_on_simulators,
             compute=app.state.compute,

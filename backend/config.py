@@ -53,6 +53,9 @@ class Settings:
     link_timeout_s: float = 0.5
     # The cable robot's 3-D view (viser) listens on loopback on this port.
     viser_port: int = 8081
+    # A session starts only with this much free space for its recording [MB]: a knee
+    # session with EMG writes about 30 kB/s, so 100 MB is nearly an hour of it.
+    min_free_recording_mb: float = 100.0
 
     @property
     def effective_database_url(self) -> str:
@@ -100,6 +103,8 @@ class Settings:
             values["allow_unstable_on_simulators"] = env["REHAB_ALLOW_UNSTABLE_GAINS_ON_SIMULATORS"] == "1"
         if "REHAB_VISER_PORT" in env:
             values["viser_port"] = int(env["REHAB_VISER_PORT"])
+        if "REHAB_MIN_FREE_RECORDING_MB" in env:
+            values["min_free_recording_mb"] = float(env["REHAB_MIN_FREE_RECORDING_MB"])
         for name in ("inactivity_timeout_s", "absolute_lifetime_s"):
             if f"REHAB_{name.upper()}" in env:
                 values[name] = float(env[f"REHAB_{name.upper()}"])

@@ -14,6 +14,7 @@ import logging
 import threading
 import time
 import zlib
+from collections.abc import Callable
 from dataclasses import dataclass
 from multiprocessing.connection import Connection
 
@@ -54,6 +55,16 @@ def _recorder_main(spec: _Spec, conn: Connection) -> None:
     # link into every device node and worker (each new link costs them time).
     lower_process_priority(5)
     session = zenoh.open(make_config(mode="client", connect=list(spec.zenoh_connect)))
+    send_lock = threading.Lock()
+
+    def failed(reason: str) -> None:
+        # To the web process, which ends the session (RecorderProcess.on_failure).
+        with send_lock:
+            try:
+                conn.send({"failed": reason})
+            except (BrokenPipeError, OSError):
+                pass
+
     writer = RecorderThread(
         SessionRecorder(
             spec.path,
@@ -64,7 +75,8 @@ def _recorder_main(spec: _Spec, conn: Connection) -> None:
             command_channels=COMMAND_SCHEMAS[spec.device_kind],
             metadata=spec.metadata,
             fsync=False,
-        )
+        ),
+        on_error=failed,
     )
     tag = zlib.crc32(spec.session_id.encode())
     undecodable = {"count": 0}
@@ -100,7 +112,8 @@ def _recorder_main(spec: _Spec, conn: Connection) -> None:
         session.declare_subscriber(keys.session_key(spec.site, spec.session_id, "events"), on_event),
     ]
     time.sleep(SUBSCRIPTION_SETTLE_S)
-    conn.send("ready")
+    with send_lock:
+        conn.send("ready")
     try:
         conn.recv()  # "stop", or EOFError when the web process is gone
     except (EOFError, OSError):
@@ -113,12 +126,20 @@ def _recorder_main(spec: _Spec, conn: Connection) -> None:
 
 
 class RecorderProcess:
-    """Start, and later stop, the recorder of one session."""
+    """Start, and later stop, the recorder of one session.
 
-    def __init__(self, *, path: str, session_id: str, site: str, device_id: str, device_kind: str, metadata: dict, zenoh_connect):
+    ``on_failure(reason)`` is called (from a thread of this object's) when the
+    recording cannot be written any more, a full disk say, so that the session
+    ends rather than going on unrecorded.
+    """
+
+    def __init__(self, *, path: str, session_id: str, site: str, device_id: str, device_kind: str, metadata: dict, zenoh_connect,
+                 on_failure: Callable[[str], None] | None = None):
         self._spec = _Spec(path, session_id, site, device_id, device_kind, metadata, tuple(zenoh_connect))
         self._lock = threading.Lock()
         self._stopped = False
+        self.on_failure = on_failure
+        self.failure: str | None = None
 
     def start(self) -> None:
         """Start it and wait until it listens (so the session's first frames are kept)."""
@@ -130,6 +151,20 @@ class RecorderProcess:
         if not self._conn.poll(START_TIMEOUT_S) or self._conn.recv() != "ready":
             self._process.kill()
             raise RuntimeError("the session recorder did not start")
+        threading.Thread(target=self._watch, name="session-recorder-watch", daemon=True).start()
+
+    def _watch(self) -> None:
+        # The recorder's only message after "ready": that it failed. EOF when it ends.
+        while True:
+            try:
+                message = self._conn.recv()
+            except (EOFError, OSError):
+                return
+            if isinstance(message, dict) and "failed" in message and self.failure is None:
+                self.failure = str(message["failed"])
+                log.warning("session %s: recording failed (%s)", self._spec.session_id, self.failure)
+                if self.on_failure is not None:
+                    self.on_failure(self.failure)
 
     def stop(self, timeout_s: float = 15.0) -> None:
         """Let the last frames arrive, then close the file (idempotent)."""

@@ -81,7 +81,7 @@ import queue
 import threading
 import time
 from collections.abc import Iterable, Sequence
-from typing import Any
+from typing import Any, Callable
 
 from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, IndexType, Writer
 
@@ -675,7 +675,8 @@ class RecorderThread:
     construction and running with the normal scheduling policy, takes them
     off, writes them, and flushes the file when the stream goes idle.  A
     failing write (full disk...) is counted and logged once, never raised to
-    the caller: a recording must not stop a session.
+    the caller; ``on_error`` (if given) is told of the first one, so that the
+    session can end: no therapy goes on unrecorded.
 
     Parameters
     ----------
@@ -683,6 +684,9 @@ class RecorderThread:
         Owned by the thread from now on: do not call it directly any more.
     name : str
         Thread name.
+    on_error : callable, optional
+        Called once, from the writing thread, with a description of the first
+        failed write (e.g. ``"OSError: [Errno 28] No space left on device"``).
 
     Notes
     -----
@@ -703,8 +707,10 @@ class RecorderThread:
         Items submitted after :meth:`stop`.
     """
 
-    def __init__(self, recorder: SessionRecorder, *, name: str = "session-recorder"):
+    def __init__(self, recorder: SessionRecorder, *, name: str = "session-recorder",
+                 on_error: Callable[[str], None] | None = None):
         self.recorder = recorder
+        self.on_error = on_error
         self.errors = 0
         self.last_error: str | None = None
         self.dropped = 0
@@ -766,6 +772,11 @@ class RecorderThread:
         self.last_error = f"{type(exc).__name__}: {exc}"
         if self.errors == 1:
             log.exception("recording %s: write failed; further failures only counted", self.recorder.path)
+            if self.on_error is not None:
+                try:
+                    self.on_error(self.last_error)
+                except Exception:  # noqa: BLE001 - the writer thread must go on (and close the file)
+                    log.exception("recording %s: on_error failed", self.recorder.path)
 
     def stop(self, timeout: float | None = 10.0) -> bool:
         """Write everything queued so far, close the file and end the thread.

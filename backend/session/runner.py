@@ -183,6 +183,11 @@ class SessionRunner:
                 self._stop_request = (SessionState.STOPPED, reason)
         self._wake()
 
+    def fault(self, reason: str) -> None:
+        """End the loop as faulted (something the session needs failed, its recording say)."""
+        self._fault(reason)
+        self._wake()
+
     def estop(self, reason: str = "e-stop pressed") -> None:
         """Latch the device's e-stop at once, then end the loop."""
         frame = EstopFrame(1, time.time_ns(), EstopAction.TRIGGER, self.session_tag)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import functools
 import logging
+import shutil
 import threading
 import uuid
 from dataclasses import dataclass, field
@@ -218,6 +219,7 @@ class SessionManager:
         database: Database,
         recordings_dir: Path,
         link_timeout_s: float = 0.5,
+        min_free_recording_bytes: float = 100e6,
         history: int = 200,
         rig_profile: str = "seed-002",
         allow_unstable_on_simulators: bool = False,
@@ -234,6 +236,7 @@ class SessionManager:
         self._db = database
         self._recordings_dir = recordings_dir
         self._link_timeout_s = link_timeout_s
+        self._min_free_recording_bytes = float(min_free_recording_bytes)
         self._history = history
         self._sessions: dict[str, Session] = {}
         self._lock = threading.Lock()
@@ -329,6 +332,12 @@ class SessionManager:
         """Claim the device, write the row, start recorder and worker, wait for the loop."""
         simulated = bool(info.get("simulated"))
         period_s = float(info["period_s"])
+        self._recordings_dir.mkdir(parents=True, exist_ok=True)
+        free_bytes = shutil.disk_usage(self._recordings_dir).free
+        if free_bytes < self._min_free_recording_bytes:
+            # No therapy unrecorded: refuse before any motion rather than fault in the middle.
+            raise SessionError(507, f"not enough disk space for the recording: {free_bytes / 1e6:.1f} MB free, "
+                                    f"at least {self._min_free_recording_bytes / 1e6:.0f} MB needed")
         session_id = str(uuid.uuid4())
         recording_path = self._recordings_dir / f"{session_id}.mcap"
         worker = WorkerSpec(

@@ -61,7 +61,7 @@ def _call(fn, **kwargs):
         raise HTTPException(exc.status, exc.message) from exc
 
 
-@router.post("", status_code=201, response_model=SessionRead, responses={404: {}, 409: {}})
+@router.post("", status_code=201, response_model=SessionRead, responses={404: {}, 409: {}, 503: {}, 507: {}})
 async def create_session(spec: SessionCreate, request: Request, db: DbSession = Depends(get_db), user: User = Depends(carers)) -> SessionRead:
     """Start a controller session for a patient on a device."""
     try:

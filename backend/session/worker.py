@@ -125,6 +125,8 @@ def _worker_main(spec: WorkerSpec, conn: Connection) -> None:
                     runner.estop(request.get("reason", "e-stop pressed"))
                 elif request.get("type") == "stop":
                     runner.request_stop(request.get("reason", "stopped by user"))
+                elif request.get("type") == "fault":
+                    runner.fault(request.get("reason", "fault"))
             finished = runner.state.finished
             rows, cursor = runner.telemetry.since(cursor)
             if len(rows):
@@ -189,6 +191,8 @@ class SessionProcess:
             device_kind=spec.device_info.get("kind", "pneumatic"),
             metadata=spec.metadata,
             zenoh_connect=spec.zenoh_connect,
+            # No therapy goes on unrecorded: a recording that fails (a full disk) ends the session.
+            on_failure=lambda reason: self.fault(f"recording failed: {reason}"),
         )
         self.recorder.start()
         ctx = processes.context()  # never a fork of the threaded server; fast (backend.processes)
@@ -207,6 +211,8 @@ class SessionProcess:
         child.close()
         self._reader = threading.Thread(target=self._read_status, name="session-status", daemon=True)
         self._reader.start()
+        if self.recorder.failure is not None:  # failed before the worker could be told
+            self.fault(f"recording failed: {self.recorder.failure}")
 
     def _on_telemetry(self, sample: zenoh.Sample) -> None:
         try:
@@ -254,13 +260,20 @@ class SessionProcess:
 
     def _send(self, message: dict) -> None:
         with self._send_lock:
+            conn = getattr(self, "_conn", None)
+            if conn is None:
+                return  # not started yet (start() passes on a recording failure itself)
             try:
-                self._conn.send(message)
+                conn.send(message)
             except (BrokenPipeError, OSError):
                 pass  # the worker is gone; its exit is reported by the reader
 
     def request_stop(self, reason: str = "stopped by user") -> None:
         self._send({"type": "stop", "reason": reason})
+
+    def fault(self, reason: str) -> None:
+        """End the session as faulted, e.g. when its recording can no longer be written."""
+        self._send({"type": "fault", "reason": reason})
 
     def change_gains(self, gains: dict[str, float]) -> None:
         """Send new gains (already checked) to the law in the worker."""
