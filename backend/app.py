@@ -40,7 +40,7 @@ from backend.device.views import router as device_router
 from backend.emg.views import compare_router as emg_compare_router
 from backend.emg.views import router as emg_router
 from backend.session.admittance import InnerPdGains
-from backend.session.service import SessionManager
+from backend.session.service import SessionManager, mark_orphaned_sessions
 from backend.session.views import router as session_router
 from backend.stability.views import router as stability_router
 from backend.viewer3d.supervisor import Viewer3DSupervisor
@@ -106,6 +106,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.state.viewer3d.start()
         with db.session() as startup:
             mark_interrupted(startup)
+            mark_orphaned_sessions(startup)
         app.state.background_tasks = set()  # fits in the compute pool, held until they end
         app.state.compute.start()
         # What exists now (the imported stack: numpy, scipy, zenoh, SQLAlchemy,

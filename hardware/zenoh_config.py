@@ -45,4 +45,7 @@ def make_config(
     if connect:
         config.insert_json5("connect/endpoints", json.dumps(connect))
         config.insert_json5("connect/exit_on_failure", "false")
+        # Redial a lost router at least once a second (Zenoh's default backs off to 4 s):
+        # a device is back online about a second after its router returns.
+        config.insert_json5("connect/retry", "{period_init_ms: 250, period_max_ms: 1000, period_increase_factor: 2}")
     return config

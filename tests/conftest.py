@@ -70,10 +70,23 @@ class Backend:
         self.database_url = database_url or f"sqlite:///{self.data_dir / 'rehab.db'}"
         self.log_path = self.data_dir / "backend.log"
         self._log = open(self.log_path, "wb")
+        self._env = env
+        self._launch()
+        self.user_ids = self._create_users()
+        self._clients: list[httpx.Client] = []
+        self.client = self.login("therapist")
+        r = self.client.post(
+            "/api/patients",
+            json={"name": "Test Patient", "birth_date": "1970-05-01", "sex": "female", "height_m": 1.70, "mass_kg": 65.0},
+        )
+        assert r.status_code == 201, r.text
+        self.patient_id = r.json()["id"]
+
+    def _launch(self) -> None:
         self.process = subprocess.Popen(
             [sys.executable, "-m", "backend.cli", "serve", "--port", str(self.http_port)],
             cwd=ROOT,
-            env=env,
+            env=self._env,
             stdout=self._log,
             stderr=subprocess.STDOUT,
         )
@@ -91,15 +104,13 @@ class Backend:
                 raise RuntimeError("backend did not answer /api/health within 30 s")
             time.sleep(0.1)
         anonymous.close()
-        self.user_ids = self._create_users()
-        self._clients: list[httpx.Client] = []
+
+    def restart(self) -> None:
+        """Kill the backend (its embedded Zenoh router with it) and start it again on the
+        same ports and data; ``client`` is logged in anew."""
+        self.kill()
+        self._launch()
         self.client = self.login("therapist")
-        r = self.client.post(
-            "/api/patients",
-            json={"name": "Test Patient", "birth_date": "1970-05-01", "sex": "female", "height_m": 1.70, "mass_kg": 65.0},
-        )
-        assert r.status_code == 201, r.text
-        self.patient_id = r.json()["id"]
 
     def _create_users(self) -> dict[str, int]:
         db = Database(self.database_url)

@@ -17,6 +17,7 @@ from datetime import datetime
 from pathlib import Path
 
 import zenoh
+from sqlalchemy import select
 
 from backend.database.core import Database
 from backend.device.service import DeviceRegistry
@@ -44,13 +45,37 @@ from backend.stability.enforcement import check_gains, planned_stroke_range_m
 from backend.timeutil import as_utc, utcnow
 from hardware.plants.pneumatic_cylinder import CylinderGeometry
 
-__all__ = ["SessionError", "Session", "SessionManager", "effective_limits", "visible_session_record"]
+__all__ = [
+    "SessionError", "Session", "SessionManager", "effective_limits", "visible_session_record", "mark_orphaned_sessions",
+]
 
 log = logging.getLogger(__name__)
 
 WORKER_START_TIMEOUT_S = 15.0
 # Keep the stroke's last 5 mm free: x_c never asks for the end cushion.
 _STROKE_MARGIN_M = 0.005
+
+
+ORPHANED_REASON = "the backend stopped while the session ran (its device fell to its safe state by its watchdog)"
+
+
+def mark_orphaned_sessions(db) -> int:
+    """At start-up: rows still ``starting`` or ``running`` lost their worker with the last process.
+
+    Their devices stopped on their own (no commands, then the watchdog); the
+    rows say so instead of running forever. One backend per database today
+    (several, issue 15, will need an owner per row).
+
+    Returns
+    -------
+    int
+        How many rows were marked ``faulted``.
+    """
+    rows = list(db.scalars(select(SessionRecord).where(SessionRecord.state.in_(("starting", "running")))))
+    for row in rows:
+        row.state, row.stop_reason, row.stopped_at = "faulted", ORPHANED_REASON, utcnow()
+    db.commit()
+    return len(rows)
 
 
 def visible_session_record(db, *, user, session_id: str, treat: bool = False) -> SessionRecord:
