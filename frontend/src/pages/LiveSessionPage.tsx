@@ -160,6 +160,8 @@ export function LiveSessionPage() {
   const { update } = useActiveSessions();
   const [session, setSession] = useState<SessionRead | null>(null);
   const [loadError, setLoadError] = useState<string | null>(null);
+  // The stream closed and the server did not answer: the therapist must know at once.
+  const [serverLost, setServerLost] = useState(false);
   const [stream, setStream] = useState<{ status: StreamStatus; detail?: string }>({ status: 'connecting' });
   const [connectNonce, setConnectNonce] = useState(0);
   // A fresh buffer per session; samples go straight in without re-rendering the page.
@@ -190,12 +192,19 @@ export function LiveSessionPage() {
 
   useEffect(() => {
     const ctrl = new AbortController();
-    const fetchSession = () =>
+    setServerLost(false);
+    const fetchSession = (afterClose = false) =>
       api
         .getSession(id, ctrl.signal)
-        .then(acceptSession)
+        .then((next) => {
+          setServerLost(false);
+          acceptSession(next);
+        })
         .catch((err: unknown) => {
-          if (!ctrl.signal.aborted) setLoadError(errorMessage(err));
+          if (ctrl.signal.aborted) return;
+          setLoadError(errorMessage(err));
+          // The stream closed and the server does not answer either: the alarm.
+          if (afterClose) setServerLost(true);
         });
     void fetchSession();
     const conn = openSessionStream(id, {
@@ -216,7 +225,7 @@ export function LiveSessionPage() {
       onStatus: (status, detail) => {
         setStream({ status, detail });
         // The final `session` message may have been missed; ask once for the truth.
-        if (status === 'closed') void fetchSession();
+        if (status === 'closed') void fetchSession(true);
       },
     });
     return () => {
@@ -239,7 +248,12 @@ export function LiveSessionPage() {
       <Card className="session-head">
         <div className="page-header">
           <h1>Session</h1>
-          {session ? (
+          {session && serverLost ? (
+            // Its last known state is no longer known to hold.
+            <span className="badge badge-danger badge-large" data-testid="session-state">
+              unknown (server lost)
+            </span>
+          ) : session ? (
             <SessionStateBadge state={session.state} large testId="session-state" />
           ) : (
             <span className="badge badge-neutral badge-large" data-testid="session-state">
@@ -270,6 +284,15 @@ export function LiveSessionPage() {
         {session && <SessionHeader session={session} />}
       </Card>
 
+      {serverLost && running && (
+        <Alert tone="danger" title="Lost the console server" testId="alarm-server-lost">
+          The live stream closed and the server does not answer. The device stops on its own when its commands
+          stop (within 0.1 s); this page cannot confirm the session&apos;s state until the server answers again.{' '}
+          <Button small onClick={() => setConnectNonce((n) => n + 1)} data-testid="btn-reconnect-lost">
+            Reconnect
+          </Button>
+        </Alert>
+      )}
       {commands.error && (
         <Alert tone="danger" title="Command failed" testId="command-error">
           {commands.error}
@@ -319,7 +342,7 @@ export function LiveSessionPage() {
             ) : (
               <LiveChart buffer={buffer} frozen={frozen} />
             )}
-            {stream.status === 'closed' && running && (
+            {stream.status === 'closed' && running && !serverLost && (
               <Alert tone="warning" title="Live stream closed while the session is running">
                 {stream.detail ? `${stream.detail}. ` : ''}
                 <Button small onClick={() => setConnectNonce((n) => n + 1)} data-testid="btn-reconnect">
