@@ -16,12 +16,11 @@ def backend(site):
     b.close()
 
 
-def start_cable_session(backend, attempts: int = 3) -> str:
+def start_cable_session(backend, attempts: int = 1) -> str:
     """Start an active-resistive session on ``cable-1`` and return its id once it runs.
 
-    On a loaded 2-core machine a session can fault in its first periods (the
-    device's watchdog, before the worker's first command): that is the
-    session loop's business, not the viewer's, so try again.
+    Sessions hold on a loaded machine now (issue 12), so a session that faults
+    is a failure here too: one attempt unless a caller asks for more.
     """
     import time
 
