@@ -24,6 +24,8 @@ CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--use-angle=swiftshader", "--ena
 
 pytestmark = pytest.mark.browser
 
+SCREENSHOT_TIMEOUT_MS = 90_000
+
 
 @pytest.fixture
 def context():
@@ -102,12 +104,14 @@ def test_a_shared_viewer_watches_the_leg_through_the_backend(backend, cable_devi
     # it to be "stable" over two animation frames, which a WebGL canvas redrawing in software
     # on a loaded machine did not reach in 30 s.
     iframe.evaluate("element => element.scrollIntoView()")
-    drawn = page.screenshot(clip=iframe.bounding_box())
+    # A page redrawing WebGL in software (~25 frames/s) under two CPU hogs took over
+    # Playwright's 30 s default to hand over a frame once: give it 90 s.
+    drawn = page.screenshot(clip=iframe.bounding_box(), timeout=SCREENSHOT_TIMEOUT_MS)
     assert _distinct_colours(drawn) > 30, "the 3-D view's canvas looks blank"  # the leg, cables, grid, labels
     card = page.locator(".leg-3d-view")
     card.evaluate("element => element.scrollIntoView()")
     shot = tmp_path / "leg-3d-proxied.png"
-    page.screenshot(path=str(shot), clip=card.bounding_box())
+    page.screenshot(path=str(shot), clip=card.bounding_box(), timeout=SCREENSHOT_TIMEOUT_MS)
     if os.environ.get("REHAB_SCREENSHOT_DIR"):  # refresh the screenshot committed under docs/
         shutil.copy(shot, Path(os.environ["REHAB_SCREENSHOT_DIR"]) / shot.name)
 

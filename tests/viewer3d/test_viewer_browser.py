@@ -88,7 +88,7 @@ def test_the_viser_page_draws_the_live_session(backend, cable_device_process, pa
         close.first.dispatch_event("click")  # cosmetic: no actionability wait (timed out under load)
     page.wait_for_timeout(500)
     shot = tmp_path / "cable-3d.png"
-    page.screenshot(path=str(shot))
+    page.screenshot(path=str(shot), timeout=90_000)  # a software-WebGL page under load can take over the 30 s default
     if os.environ.get("REHAB_SCREENSHOT_DIR"):  # refresh the screenshot committed under docs/
         shutil.copy(shot, Path(os.environ["REHAB_SCREENSHOT_DIR"]) / shot.name)
     backend.client.post(f"/api/sessions/{sid}/stop")
