@@ -12,7 +12,7 @@ import time
 
 import pytest
 
-from tests.browser.test_live_session import CHROMIUM, CHROMIUM_ARGS, _log_in  # noqa: F401 - the page's set-up
+from tests.browser.test_live_session import _log_in, page  # noqa: F401 - page: the live-session tests' Chromium page
 from tests.faults.conftest import device_peer, device_status
 
 playwright = pytest.importorskip("playwright.sync_api")
@@ -20,16 +20,6 @@ playwright = pytest.importorskip("playwright.sync_api")
 pytestmark = pytest.mark.browser
 
 ALARM_WITHIN_S = 1.0
-
-
-@pytest.fixture
-def page():
-    with playwright.sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS, headless=True)
-        context = browser.new_context(viewport={"width": 1400, "height": 900})
-        yield context.new_page()
-        context.close()
-        browser.close()
 
 
 def test_the_live_page_raises_its_alarm_within_1_s_of_the_backend_dying(backend, device_process, page, tmp_path):
