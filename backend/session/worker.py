@@ -173,6 +173,7 @@ class SessionProcess:
         self._running = threading.Event()
         self._finished = threading.Event()
         self._send_lock = threading.Lock()
+        self._conn = None  # the worker's pipe, from start() on
 
     def start(self) -> None:
         """Start the recorder process, then (once it listens) the worker.
@@ -260,7 +261,7 @@ class SessionProcess:
 
     def _send(self, message: dict) -> None:
         with self._send_lock:
-            conn = getattr(self, "_conn", None)
+            conn = self._conn
             if conn is None:
                 return  # not started yet (start() passes on a recording failure itself)
             try:
