@@ -46,6 +46,7 @@ from backend.stability.views import router as stability_router
 from backend.viewer3d.supervisor import Viewer3DSupervisor
 from backend.viewer3d.views import router as viewer3d_router
 from hardware.profiles import load_rig_profile
+from hardware.realtime import promote_zenoh_threads
 from hardware.zenoh_config import make_config
 
 __all__ = ["create_app"]
@@ -75,6 +76,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         session = zenoh.open(config)
         devices = DeviceRegistry(session, settings.site)
         devices.start()
+        if settings.zenoh_mode == "router":
+            # A device that is a Zenoh client of this router (behind it, or over UDP) has its
+            # frames routed by these threads: real-time like its worker's, below the loops.
+            promote_zenoh_threads()
         profile = load_rig_profile(settings.rig_profile)
         app.state.compute = ComputePool(workers=settings.compute_workers)
         sessions = SessionManager(

@@ -66,9 +66,19 @@ class Settings:
         return self.data_dir / "recordings"
 
     def worker_endpoints(self) -> list[str]:
-        """Where a session worker process connects: this node's own router, else its routers."""
+        """Where a session worker process connects: this node's own router, else its routers.
+
+        Of the router's own endpoints one is enough, a stream one if it has one (a
+        second link to the same router is refused, and UDP is for devices that need it).
+
+        Examples
+        --------
+        >>> Settings(zenoh_listen=["udp/0.0.0.0:7448", "tcp/0.0.0.0:7447"]).worker_endpoints()
+        ['tcp/127.0.0.1:7447']
+        """
         if self.zenoh_mode == "router" and self.zenoh_listen:
-            return [e.replace("0.0.0.0", "127.0.0.1").replace("[::]", "[::1]") for e in self.zenoh_listen]
+            own = [e.replace("0.0.0.0", "127.0.0.1").replace("[::]", "[::1]") for e in self.zenoh_listen]
+            return [next((e for e in own if not e.startswith("udp/")), own[0])]
         return list(self.zenoh_connect)
 
     @classmethod

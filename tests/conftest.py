@@ -56,14 +56,15 @@ class Backend:
     ``login(name)`` gives a client for any of :data:`USERS`.
     """
 
-    def __init__(self, site: str, database_url: str = "", extra_env: dict | None = None):
+    def __init__(self, site: str, database_url: str = "", extra_env: dict | None = None, extra_listen: tuple[str, ...] = ()):
         self.site = site
         self.data_dir = Path(tempfile.mkdtemp(prefix="rehab-test-"))
         self.http_port = free_port()
         self.zenoh_port = free_port()
         self.zenoh_endpoint = f"tcp/127.0.0.1:{self.zenoh_port}"
         self.url = f"http://127.0.0.1:{self.http_port}"
-        env = dict(os.environ, REHAB_SITE=site, REHAB_ZENOH_LISTEN=self.zenoh_endpoint, REHAB_DATA_DIR=str(self.data_dir))
+        listen = ",".join((self.zenoh_endpoint, *extra_listen))  # extra: e.g. a udp/ endpoint for a lossy relay
+        env = dict(os.environ, REHAB_SITE=site, REHAB_ZENOH_LISTEN=listen, REHAB_DATA_DIR=str(self.data_dir))
         if database_url:
             env["REHAB_DATABASE_URL"] = database_url
         env.update(extra_env or {})
@@ -227,11 +228,12 @@ def device_process(request):
     backend = request.getfixturevalue("unguarded_backend" if "unguarded_backend" in request.fixturenames else "backend")
     procs: list[subprocess.Popen] = []
 
-    def start(device_id: str = "rig-1", *, kind: str = "pneumatic", patient: str = "none") -> subprocess.Popen:
+    def start(device_id: str = "rig-1", *, kind: str = "pneumatic", patient: str = "none", connect: str | None = None,
+              extra_args: tuple[str, ...] = ()) -> subprocess.Popen:
         log = open(backend.data_dir / f"device-{device_id}.log", "wb")  # read it when a session faults
         proc = subprocess.Popen(
             [sys.executable, "-m", "backend.cli", "device", "--kind", kind, "--id", device_id, "--site", backend.site,
-             "--connect", backend.zenoh_endpoint, "--patient", patient],
+             "--connect", connect or backend.zenoh_endpoint, "--patient", patient, *extra_args],
             cwd=ROOT, stdout=log, stderr=subprocess.STDOUT,
         )
         log.close()  # the child has its own copy

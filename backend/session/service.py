@@ -7,7 +7,6 @@ process that ran it and can be reviewed later.
 
 from __future__ import annotations
 
-import functools
 import logging
 import shutil
 import threading
@@ -22,15 +21,16 @@ from sqlalchemy import select
 from backend.database.core import Database
 from backend.device.service import DeviceRegistry
 from backend.patient.service import PatientNotFound, visible_patient
-from backend.session.admittance import AdmittanceGains, InnerPdGains
+from backend.session.admittance import InnerPdGains
+from backend.session.errors import SessionError
+from backend.session.kinds import KINDS, KindContext, kind_of, with_settings
+from backend.session.kinds.cable import law_limits as cable_law_limits
+from backend.session.kinds.pneumatic import effective_limits
 from backend.session.models import SessionRecord
-from backend.compute import ComputeUnavailable
 from backend.session.cable_law import cable_law_spec
-from backend.session.knee_law import knee_law_spec
 from backend.session.schemas import (
     CableSettings,
     DeviceFlags,
-    KneeAssistSettings,
     PneumaticGains,
     RecordingInfo,
     SessionCreate,
@@ -38,12 +38,8 @@ from backend.session.schemas import (
     SessionStats,
     TrajectorySpec,
 )
-from backend.session.trajectory import Trajectory
-from backend.session.pneumatic_law import PneumaticAdmittanceSpec
 from backend.session.worker import SessionProcess, WorkerSpec
-from backend.stability.enforcement import check_gains, planned_stroke_range_m
 from backend.timeutil import as_utc, utcnow
-from hardware.plants.pneumatic_cylinder import CylinderGeometry
 
 __all__ = [
     "SessionError", "Session", "SessionManager", "effective_limits", "visible_session_record", "mark_orphaned_sessions",
@@ -52,8 +48,8 @@ __all__ = [
 log = logging.getLogger(__name__)
 
 WORKER_START_TIMEOUT_S = 15.0
-# Keep the stroke's last 5 mm free: x_c never asks for the end cushion.
-_STROKE_MARGIN_M = 0.005
+#: The kind whose patients are calibrated by a manoeuvre of their own (seed 001's tau_m fit).
+CALIBRATED_KIND = "cable"
 
 
 ORPHANED_REASON = "the backend stopped while the session ran (its device fell to its safe state by its watchdog)"
@@ -93,33 +89,6 @@ def visible_session_record(db, *, user, session_id: str, treat: bool = False) ->
     return row
 
 
-class SessionError(Exception):
-    """A request the session manager refuses; ``status`` is the HTTP code."""
-
-    def __init__(self, status: int, message: str):
-        super().__init__(message)
-        self.status = status
-        self.message = message
-
-
-def effective_limits(*, device_info: dict, patient_limits: dict) -> dict:
-    """The patient's limits narrowed to the device's hard limits (never widened).
-
-    Returns ``x_c_m`` (the commanded-position range) and ``max_force_N``.
-
-    Examples
-    --------
-    >>> info = {"hard_limits": {"x_m": [-0.125, 0.125], "force_N": [-1100.0, 1100.0]}}
-    >>> effective_limits(device_info=info, patient_limits={"stroke_m": [-0.2, 0.05], "max_interaction_force_N": 300.0})
-    {'x_c_m': (-0.12, 0.05), 'max_force_N': 300.0}
-    """
-    hard = device_info["hard_limits"]
-    lo = max(hard["x_m"][0] + _STROKE_MARGIN_M, patient_limits["stroke_m"][0])
-    hi = min(hard["x_m"][1] - _STROKE_MARGIN_M, patient_limits["stroke_m"][1])
-    force = min(float(hard["force_N"][1]), float(patient_limits["max_interaction_force_N"]))
-    return {"x_c_m": (round(lo, 6), round(hi, 6)), "max_force_N": force}
-
-
 @dataclass
 class Session:
     id: str
@@ -128,8 +97,8 @@ class Session:
     period_s: float
     therapist_id: int
     recording_path: Path
+    device_kind: str  # a key of backend.session.kinds.KINDS
     simulated: bool = False
-    device_kind: str = "pneumatic"
     stability_leg: dict | None = None  # the identified leg the gains are checked against
     calibration_id: int | None = None  # cable robot: the tau_m calibration in use (None: not calibrated)
     started_at: datetime = field(default_factory=utcnow)
@@ -193,13 +162,9 @@ def read_record(record: SessionRecord, period_s: float | None = None) -> Session
         mode=record.mode,
         state=record.state,
         device_kind=record.device_kind,
-        # The knee exoskeleton's and the cable robot's rows keep their settings
-        # under "assist" and "resist" (see _stored_settings).
-        gains=record.gains if record.device_kind == "pneumatic" else None,
         trajectory=record.trajectory,
-        assist=(record.gains or {}).get("assist"),
-        resist=(record.gains or {}).get("resist"),
-        calibration_id=(record.gains or {}).get("calibration_id") if record.device_kind == "cable" else None,
+        # Each kind keeps its settings in the row's gains column its own way.
+        **_stored_fields(record.device_kind, record.gains),
         period_s=period_s or (record.stats or {}).get("period_s", 0.0),
         started_at=as_utc(record.started_at),
         stopped_at=as_utc(record.stopped_at) if record.stopped_at else None,
@@ -211,24 +176,12 @@ def read_record(record: SessionRecord, period_s: float | None = None) -> Session
     )
 
 
-def _stored_settings(kind: str, settings: dict) -> dict:
-    """What a session's row keeps in its ``gains`` column, per device kind."""
-    if kind == "pneumatic":
-        return settings["gains"]
-    if kind == "knee_exo":
-        return {"assist": settings["assist"], "design": settings["design"]}
-    return {"resist": settings["resist"], "limits": settings["limits"], "calibration_id": settings.get("calibration_id")}
-
-
-def _cable_limits(law) -> dict:
-    lim = law.limits
-    return {"f_min_N": lim.f_min_N, "f_max_N": lim.f_max_N, "df_max_N": lim.df_max_N,
-            "rom_rad": [list(r) for r in law.rom_rad], "max_torque_Nm": law.max_torque_Nm}
-
-
-#: How long a session start waits for the knee design in the compute pool (about
-#: 0.1 s of work; longer only when a fit holds the pool).
-DESIGN_TIMEOUT_S = 30.0
+def _stored_fields(kind: str, column: dict | None) -> dict:
+    """A row's ``gains`` column as the ``SessionRead`` fields its kind keeps there."""
+    fields = {"gains": None, "assist": None, "resist": None, "calibration_id": None}
+    if kind in KINDS:
+        fields.update(KINDS[kind].read_stored(column))
+    return fields
 
 
 class SessionManager:
@@ -250,14 +203,13 @@ class SessionManager:
         allow_unstable_on_simulators: bool = False,
         compute=None,
     ):
-        # The knee design (scipy, about 0.1 s) runs there, not in the web process's GIL.
-        self._compute = compute
-        self._rig_profile = rig_profile
-        self._allow_unstable_on_simulators = allow_unstable_on_simulators
+        # What the kinds' law builders may use; the knee design (scipy, about 0.1 s)
+        # runs in the compute pool, not in the web process's GIL.
+        self._kind_context = KindContext(database=database, compute=compute, inner_pd=inner_pd, rig_profile=rig_profile,
+                                         allow_unstable_on_simulators=allow_unstable_on_simulators)
         self._worker_connect = tuple(worker_connect)
         self._zenoh = zenoh_session
         self._devices = devices
-        self._inner_pd = inner_pd
         self._db = database
         self._recordings_dir = recordings_dir
         self._link_timeout_s = link_timeout_s
@@ -281,23 +233,11 @@ class SessionManager:
             422 if its kind has no controller yet.
         """
         record, info = self._device(spec.device_id)
-        kind = info.get("kind")
-        if kind not in ("pneumatic", "knee_exo", "cable"):
-            raise SessionError(422, f"no controller for device kind {kind!r} yet")
-        simulated = bool(info.get("simulated"))
-        if kind == "pneumatic":
-            law, settings = self._pneumatic_law(
-                spec, info=info, patient_limits=patient_limits, simulated=simulated, patient_leg=patient_leg
-            )
-        elif kind == "knee_exo":
-            if spec.assist is None:  # the defaults, kept with the session
-                spec = spec.model_copy(update={"assist": KneeAssistSettings()})
-            law, settings = self._knee_law(spec, info=info, patient_limits=patient_limits)
-        else:
-            if spec.resist is None:
-                spec = spec.model_copy(update={"resist": CableSettings()})
-            law, settings = self._cable_law(spec, info=info, patient_limits=patient_limits)
-        return self._launch(spec, record=record, info=info, kind=kind, law=law, settings=settings, therapist_id=therapist_id)
+        kind = kind_of(info)
+        spec = with_settings(kind, spec)
+        law, settings = kind.build(self._kind_context, spec, info=info, patient_limits=patient_limits, patient_leg=patient_leg)
+        return self._launch(spec, record=record, info=info, kind=kind.name, law=law, settings=settings,
+                            therapist_id=therapist_id)
 
     def create_calibration(self, *, patient_id: int, device_id: str, therapist_id: int, patient_limits: dict,
                            motion, duration_s: float, before_motion=None) -> Session:
@@ -319,7 +259,7 @@ class SessionManager:
         from backend.session.cable_law import MotionThenRest
 
         record, info = self._device(device_id)
-        if info.get("kind") != "cable":
+        if info.get("kind") != CALIBRATED_KIND:
             raise SessionError(409, f"device {device_id!r} is a {info.get('kind')!r} device, not a cable robot")
         if record.busy_session_id is not None:  # checked again when claimed; first so no hint goes to a busy device
             raise SessionError(409, f"device {device_id!r} is busy with session {record.busy_session_id}")
@@ -333,11 +273,12 @@ class SessionManager:
                                  reference=MotionThenRest(motion, float(duration_s)))
         except ValueError as exc:
             raise SessionError(422, str(exc)) from None
-        settings = {"resist": spec.resist.model_dump(), "limits": _cable_limits(law), "calibration_id": None,
+        settings = {"resist": spec.resist.model_dump(), "limits": cable_law_limits(law), "calibration_id": None,
                     "calibration_duration_s": float(duration_s)}
         if before_motion is not None:  # e.g. ask the (simulated) patient to relax; kept in the recording
             settings["relax"] = before_motion(info)
-        return self._launch(spec, record=record, info=info, kind="cable", law=law, settings=settings, therapist_id=therapist_id)
+        return self._launch(spec, record=record, info=info, kind=CALIBRATED_KIND, law=law, settings=settings,
+                            therapist_id=therapist_id)
 
     def _device(self, device_id: str):
         """The device's record and fresh info, or the SessionError that says why not."""
@@ -389,7 +330,7 @@ class SessionManager:
         )
         runner = SessionProcess(spec=worker, zenoh_session=self._zenoh, on_finish=self._on_finish)
         session = Session(
-            session_id, spec, runner, period_s, therapist_id, recording_path, simulated=simulated, device_kind=kind,
+            session_id, spec, runner, period_s, therapist_id, recording_path, device_kind=kind, simulated=simulated,
             stability_leg=settings.get("stability_leg"), calibration_id=settings.get("calibration_id"),
         )
         with self._lock:
@@ -407,7 +348,7 @@ class SessionManager:
                     device_id=spec.device_id,
                     device_kind=kind,
                     mode=spec.mode,
-                    gains=_stored_settings(kind, settings),
+                    gains=KINDS[kind].stored(settings),
                     trajectory=spec.trajectory.model_dump(),
                     state="starting",
                     started_at=session.started_at,
@@ -429,107 +370,6 @@ class SessionManager:
             raise SessionError(409, f"device {spec.device_id!r} sent no valid state: {runner.stop_reason}")
         self._save(session)
         return session
-
-    def _pneumatic_law(self, spec: SessionCreate, *, info: dict, patient_limits: dict, simulated: bool, patient_leg: dict | None):
-        """The admittance law of seed 002, its gains checked against the robust region."""
-        if spec.gains is None:
-            raise SessionError(422, "a session on the pneumatic rig needs admittance gains")
-        if spec.assist is not None or spec.resist is not None:
-            raise SessionError(422, "the pneumatic rig takes admittance gains (not assist or resist settings)")
-        limits = effective_limits(device_info=info, patient_limits=patient_limits)
-        t = spec.trajectory
-        self._check_gains(spec, simulated=simulated, leg=patient_leg)
-        if t.kind != "hold" and not (limits["x_c_m"][0] <= -abs(t.amplitude_m) and abs(t.amplitude_m) <= limits["x_c_m"][1]):
-            raise SessionError(
-                422, f"trajectory amplitude {t.amplitude_m} m leaves the patient's stroke range {list(limits['x_c_m'])} m"
-            )
-        g = spec.gains
-        law = PneumaticAdmittanceSpec(
-            gains=AdmittanceGains(g.K_ad_N_per_m, g.C_ad_N_s_per_m, g.M_ad_kg),
-            inner_pd=self._inner_pd,
-            x_c_limits_m=limits["x_c_m"],
-            max_force_N=limits["max_force_N"],
-            trajectory=Trajectory(t.kind, t.amplitude_m, t.frequency_hz),
-            geometry=CylinderGeometry(**info["parameters"]["geometry"]),
-        )
-        settings = {
-            "gains": g.model_dump(),
-            "trajectory": t.model_dump(),
-            "limits": {"x_c_m": list(limits["x_c_m"]), "max_force_N": limits["max_force_N"]},
-            # Which leg the gains were checked against (None: the rig profile's).
-            "stability_leg": patient_leg,
-        }
-        return law, settings
-
-    def _knee_law(self, spec: SessionCreate, *, info: dict, patient_limits: dict):
-        """Fuzzy OFAC (designed now for the patient), passive or resistive; every
-        gain checked against eq. 36's bounds by the controller before it runs."""
-        if spec.gains is not None or spec.resist is not None:
-            raise SessionError(422, "the knee exoskeleton takes assist settings (not admittance gains or resist settings)")
-        a = spec.assist
-        design = functools.partial(knee_law_spec, mode=spec.mode, settings=a, device_info=info, patient_limits=patient_limits)
-        try:
-            law, design_summary = self._compute.call(design, timeout_s=DESIGN_TIMEOUT_S) if self._compute is not None else design()
-        except ValueError as exc:  # InfeasibleBand, UnsafeGains, a trajectory outside the range
-            raise SessionError(422, str(exc)) from None
-        except ComputeUnavailable as exc:
-            raise SessionError(503, str(exc)) from None
-        settings = {"assist": a.model_dump(), "design": design_summary, "limits": {
-            "knee_rom_rad": list(law.rom_rad), "max_torque_N_m": law.max_torque_N_m}}
-        return law, settings
-
-    def _cable_law(self, spec: SessionCreate, *, info: dict, patient_limits: dict):
-        """Estimation + impedance law + exact force distribution; limits narrowed to
-        the robot's and the patient's, every check before any motion."""
-        if spec.gains is not None or spec.assist is not None:
-            raise SessionError(422, "the cable robot takes resist settings (not admittance gains or assist settings)")
-        calibration = None
-        if spec.mode != "passive":  # the active modes estimate tau_p = tau_hat - tau_m_hat (eq. 18)
-            from backend.calibration.service import latest_fit
-
-            with self._db.session() as db:
-                calibration = latest_fit(db, patient_id=spec.patient_id)
-        try:
-            law = cable_law_spec(mode=spec.mode, settings=spec.resist, device_info=info, patient_limits=patient_limits,
-                                 innate_fit=calibration["fit"] if calibration else None)
-        except ValueError as exc:  # GainError, LimitsError, GeometryError, ConfigError, a malformed stored fit
-            raise SessionError(422, str(exc)) from None
-        settings = {
-            "resist": spec.resist.model_dump(),
-            "limits": _cable_limits(law),
-            "calibration_id": calibration["id"] if calibration else None,
-        }
-        return law, settings
-
-    def _check_gains(self, spec: SessionCreate, *, simulated: bool, leg: dict | None = None) -> None:
-        """Refuse gains outside the robust stable region (422 with the nearest stable ones):
-        every actuator stiffness along the planned stroke and, when the patient has
-        an identified leg, every corner of its +-2 standard-error box.
-
-        ``allow_unstable_on_simulators`` lets a simulated rig run them anyway: an
-        engineer's switch to show instability (and the tests that must), never
-        honoured for a real device.
-        """
-        if simulated and self._allow_unstable_on_simulators:
-            return
-        g, t = spec.gains, spec.trajectory
-        verdict = check_gains(
-            rig=self._rig_profile,
-            leg=leg["leg"] if leg else None,
-            leg_std=leg["leg_std"] if leg else None,
-            stroke_range_m=planned_stroke_range_m(t.kind, t.amplitude_m),
-            K_ad=g.K_ad_N_per_m,
-            C_ad=g.C_ad_N_s_per_m,
-            M_ad=g.M_ad_kg,
-        )
-        if not verdict.ok:
-            nearest = verdict.nearest_stable
-            hint = (
-                f" Nearest stable gains: K_ad = {nearest['K_ad_N_per_m']:.0f} N/m, C_ad = {nearest['C_ad_N_s_per_m']:.1f} N·s/m."
-                if nearest
-                else " No nearby gains are stable for this rig."
-            )
-            raise SessionError(422, f"{verdict.reason}{hint}")
 
     def _trim(self) -> None:
         finished = [s for s in self._sessions.values() if s.runner.state.finished]
@@ -582,22 +422,17 @@ class SessionManager:
             404 unknown or not live, 409 not running, 422 outside the robust region.
         """
         session = self.get(session_id=session_id)
-        if session.device_kind != "pneumatic":
-            raise SessionError(422, f"live gain changes are for the pneumatic rig, not the {session.device_kind} device")
+        kind = KINDS[session.device_kind]
+        if kind.check_live_gains is None:
+            raise SessionError(422, f"{kind.label} takes no live gain change")
         if session.runner.state.value != "running":
             raise SessionError(409, f"session is {session.runner.state.value}, not running")
-        proposed = session.spec.model_copy(update={"gains": gains})
-        self._check_gains(proposed, simulated=session.simulated, leg=session.stability_leg)
-        # Validated as AdmittanceGains, sent as the law's dict.
-        checked = AdmittanceGains(gains.K_ad_N_per_m, gains.C_ad_N_s_per_m, gains.M_ad_kg)
-        session.runner.change_gains(
-            {"K_ad_N_per_m": checked.K_ad_N_per_m, "C_ad_N_s_per_m": checked.C_ad_N_s_per_m, "M_ad_kg": checked.M_ad_kg}
-        )
-        session.spec = proposed
+        session.runner.change_gains(kind.check_live_gains(self._kind_context, session, gains))
+        session.spec = session.spec.model_copy(update={kind.settings_field: gains})
         with self._db.session() as db:
             row = db.get(SessionRecord, session.id)
             if row is not None:
-                row.gains = gains.model_dump()
+                row.gains = kind.stored({kind.settings_field: gains.model_dump()})
                 db.commit()
         return session
 

@@ -27,6 +27,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--connect", action="append", default=None, help=f"Zenoh endpoint of a router [{DEFAULT_ROUTER_ENDPOINT}]"
     )
+    parser.add_argument(
+        "--zenoh-mode", choices=("peer", "client"), default="peer",
+        help="peer: direct links to the session workers; client: everything through the router it connects to"
+             " (a device behind its site's router) [peer]",
+    )
     parser.add_argument("--profile", default="seed-002", help="rig profile (hardware/profiles) [seed-002]")
     parser.add_argument(
         "--patient",
@@ -61,7 +66,7 @@ def run(args: argparse.Namespace) -> int:
     period_s = args.period_s or DEFAULT_PERIODS_S[args.kind]
     profile = load_rig_profile(args.profile)
     plant = make_plant(args.kind, period_s=period_s, profile=profile, patient=args.patient, seed=args.seed)
-    config = make_config(mode="peer", connect=args.connect or [DEFAULT_ROUTER_ENDPOINT])
+    config = make_config(mode=args.zenoh_mode, connect=args.connect or [DEFAULT_ROUTER_ENDPOINT])
     cpu = _cpu(args.cpu, f"{args.site}/{args.device_id}")
     if cpu is not None and not pin_process_to_cpu(cpu):
         cpu = None

@@ -97,6 +97,8 @@ class NodeStatus:
     # intervals exceeded two periods: where a watchdog trip would come from.
     command_gap_max_s: float = 0.0
     command_gaps_over_2_periods: int = 0
+    # The oldest state a taken command answered, in periods (at most FRESH_COMMAND_PERIODS).
+    command_age_max_periods: int = 0
     realtime: bool = False  # the loop thread got SCHED_FIFO
     # The newest events (monotonic time, what): a bounded log, for tests and the info.
     events: deque = field(default_factory=lambda: deque(maxlen=EVENTS_KEPT))
@@ -224,9 +226,11 @@ class DeviceNode:
             if st.owner_tag is not None and frame.session_tag != st.owner_tag and not owner_gone:
                 st.commands_foreign += 1
                 return
-            if (self._seq - frame.state_seq) % (1 << 32) > FRESH_COMMAND_PERIODS:
+            age_periods = (self._seq - frame.state_seq) % (1 << 32)
+            if age_periods > FRESH_COMMAND_PERIODS:
                 st.commands_late += 1  # the command held meanwhile stays
                 return
+            st.command_age_max_periods = max(st.command_age_max_periods, age_periods)
             now = time.monotonic()
             if st.owner_tag == frame.session_tag and st.last_command_monotonic is not None:
                 gap_s = now - st.last_command_monotonic
@@ -288,6 +292,7 @@ class DeviceNode:
                         "commands_late": st.commands_late,
                         "command_gap_max_s": st.command_gap_max_s,
                         "command_gaps_over_2_periods": st.command_gaps_over_2_periods,
+                        "command_age_max_periods": st.command_age_max_periods,
                         "realtime": st.realtime,
                         # On the machine's monotonic clock (CLOCK_MONOTONIC, shared by its processes).
                         "last_command_monotonic": st.last_command_monotonic,
