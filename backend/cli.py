@@ -43,7 +43,10 @@ def _serve(args: argparse.Namespace) -> int:
     print(f"Rehab console: http://{args.host}:{args.port}", flush=True)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
     # access_log off: uvicorn's would print query strings; backend.access logs route templates.
-    uvicorn.run(create_app(), host=args.host, port=args.port, log_level="info", ws="websockets-sansio", access_log=False)
+    # No per-message deflate: zlib on every telemetry batch for every viewer (py-spy caught the
+    # event loop in it under load) for a few kB/s per viewer on a clinic's LAN.
+    uvicorn.run(create_app(), host=args.host, port=args.port, log_level="info", ws="websockets-sansio", access_log=False,
+                ws_per_message_deflate=False)
     return 0
 
 

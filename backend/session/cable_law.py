@@ -22,7 +22,7 @@ from backend.resist.impedance import ImpedanceGains
 from backend.session.law import LawFault
 from hardware.plants.cable_leg import ReferenceMotion
 
-__all__ = ["CableLawSpec", "CableLaw", "MotionThenRest", "cable_law_spec", "ROM_MARGIN_RAD"]
+__all__ = ["CableLawSpec", "CableLaw", "MotionThenRest", "RangeError", "cable_law_spec", "session_range", "ROM_MARGIN_RAD"]
 
 #: A joint may pass the patient's range of motion by this much before the session
 #: faults: a resisted motion's tracking error (the knee overshoots full extension
@@ -183,6 +183,34 @@ class MotionThenRest:
         return self.motion.angle_range_rad()
 
 
+class RangeError(ValueError):
+    """A session's range of motion outside the patient's."""
+
+
+def session_range(name: str, asked_deg, patient_deg) -> tuple[float, float]:
+    """The session's range of one joint: the patient's, or a narrower one inside it [deg].
+
+    Raises
+    ------
+    RangeError
+        If ``asked_deg`` leaves the patient's range (the message names ``name``).
+
+    Examples
+    --------
+    >>> session_range("knee_rom_deg", None, [0.0, 135.0])
+    (0.0, 135.0)
+    >>> session_range("knee_rom_deg", (10.0, 90.0), [0.0, 135.0])
+    (10.0, 90.0)
+    """
+    lo, hi = float(patient_deg[0]), float(patient_deg[1])
+    if asked_deg is None:
+        return lo, hi
+    a, b = float(asked_deg[0]), float(asked_deg[1])
+    if a < lo or b > hi:
+        raise RangeError(f"{name} [{a:g}, {b:g}] deg leaves the patient's range [{lo:g}, {hi:g}] deg")
+    return a, b
+
+
 def cable_law_spec(
     *, mode: str, settings, device_info: dict, patient_limits: dict, innate_fit: dict | None = None, reference=None
 ) -> CableLawSpec:
@@ -210,17 +238,19 @@ def cable_law_spec(
     hard_max = float(device_info.get("hard_limits", {}).get("force_N", [0.0, math.inf])[1])
     f_max = min(settings.f_max_N, hard_max, float(patient_limits["max_interaction_force_N"]))
     limits = ForceLimits(f_min_N=settings.f_min_N, f_max_N=f_max, df_max_N=settings.df_max_N)
+    impedance = {"M_d": settings.M_d_Nms2_per_rad, "C_d": settings.C_d_Nms_per_rad, "K_d": settings.K_d_Nm_per_rad}
     if mode in ("passive", "calibration"):  # the calibration manoeuvre: passive, eq. 44
-        gains = ImpedanceGains.passive()
+        gains = ImpedanceGains.passive(**impedance)
     elif mode == "active-assisted":
-        gains = ImpedanceGains.active_assisted(alpha=settings.alpha, K_tau=settings.K_tau)
+        gains = ImpedanceGains.active_assisted(alpha=settings.alpha, K_tau=settings.K_tau, **impedance)
     else:
-        gains = ImpedanceGains.active_resistive(alpha=settings.alpha, K_tau=settings.K_tau, N_d=settings.N_d)
-    rom = patient_limits["rom_deg"]
+        gains = ImpedanceGains.active_resistive(alpha=settings.alpha, K_tau=settings.K_tau, N_d=settings.N_d, **impedance)
+    hip = session_range("hip_rom_deg", settings.hip_rom_deg, patient_limits["rom_deg"]["hip"])
+    knee = session_range("knee_rom_deg", settings.knee_rom_deg, patient_limits["rom_deg"]["knee"])
     # The robot's joints: hip flexion is negative in the paper's frame (eq. 43: 0 -> -60 deg).
     rom_rad = (
-        (math.radians(-rom["hip"][1]), math.radians(-rom["hip"][0])),
-        (math.radians(rom["knee"][0]), math.radians(rom["knee"][1])),
+        (math.radians(-hip[1]), math.radians(-hip[0])),
+        (math.radians(knee[0]), math.radians(knee[1])),
     )
     spec = CableLawSpec(gains=gains, limits=limits, rom_rad=rom_rad,
                         max_torque_Nm=float(patient_limits["max_joint_torque_Nm"]), innate_fit=innate_fit,

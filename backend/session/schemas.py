@@ -76,8 +76,10 @@ class CableSettings(BaseModel):
     """Settings of a cable-robot session (seed 001; defaults: eq. 41 and Table 4).
 
     ``alpha`` and ``K_tau`` set the resistance (or assistance): the share of
-    torque versus position opposition and the torque gain. The force limits are
-    narrowed to the robot's and the patient's.
+    torque versus position opposition and the torque gain. ``M_d``, ``C_d`` and
+    ``K_d`` are the desired impedance of eqs. 21-25, the same for both joints.
+    The force limits are narrowed to the robot's and the patient's; a range of
+    motion, if given, must lie inside the patient's (otherwise it is theirs).
     """
 
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
@@ -85,9 +87,22 @@ class CableSettings(BaseModel):
     alpha: float = Field(default=0.8, ge=0, le=1)
     K_tau: float = Field(default=0.8, ge=0, le=5)
     N_d: int = Field(default=2, ge=1, le=50)
+    M_d_Nms2_per_rad: float = Field(default=1.0, gt=0, le=100)
+    C_d_Nms_per_rad: float = Field(default=12.0, gt=0, le=1000)
+    K_d_Nm_per_rad: float = Field(default=25.0, ge=0, le=1000)
     f_min_N: float = Field(default=0.1, ge=0, le=1000)
     f_max_N: float = Field(default=100.0, gt=0, le=1000)
     df_max_N: float = Field(default=2.0, gt=0, le=1000)
+    hip_rom_deg: tuple[float, float] | None = None
+    knee_rom_deg: tuple[float, float] | None = None
+
+    @model_validator(mode="after")
+    def _ranges_ordered(self) -> "CableSettings":
+        for name in ("hip_rom_deg", "knee_rom_deg"):
+            r = getattr(self, name)
+            if r is not None and not -180.0 <= r[0] < r[1] <= 180.0:
+                raise ValueError(f"{name} must be [low, high] with -180 <= low < high <= 180 deg, got {list(r)}")
+        return self
 
 
 class SessionCreate(BaseModel):

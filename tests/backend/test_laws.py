@@ -65,3 +65,21 @@ def test_cable_law_faults_outside_the_range_and_refuses_bad_limits_before_motion
     with pytest.raises(ValueError, match="F_min"):
         cable_law_spec(mode="active-resistive", settings=CableSettings(f_min_N=20.0, f_max_N=10.0),
                        device_info=plant.info(), patient_limits=default_limits())
+
+
+def test_cable_settings_carry_the_impedance_and_a_range_inside_the_patients():
+    plant = make_plant("cable", period_s=0.01)
+    settings = CableSettings(M_d_Nms2_per_rad=2.0, C_d_Nms_per_rad=20.0, K_d_Nm_per_rad=40.0,
+                             hip_rom_deg=(0.0, 70.0), knee_rom_deg=(5.0, 100.0))
+    spec = cable_law_spec(mode="active-resistive", settings=settings, device_info=plant.info(), patient_limits=default_limits())
+    assert spec.gains.M_d_Nms2_per_rad == (2.0, 2.0) and spec.gains.C_d_Nms_per_rad == (20.0, 20.0)
+    assert spec.gains.K_d_Nm_per_rad == (40.0, 40.0)
+    # The robot's hip flexion is negative (eq. 43); the knee's is as the patient's limits give it.
+    hip, knee = spec.rom_rad
+    assert hip == pytest.approx((math.radians(-70.0), 0.0)) and knee == pytest.approx((math.radians(5.0), math.radians(100.0)))
+    # The patient's range is the most a session gets, and the refusal names the field.
+    wide = CableSettings(knee_rom_deg=(0.0, 150.0))
+    with pytest.raises(ValueError, match=r"knee_rom_deg \[0, 150\] deg leaves the patient's range \[0, 135\] deg"):
+        cable_law_spec(mode="active-resistive", settings=wide, device_info=plant.info(), patient_limits=default_limits())
+    with pytest.raises(ValueError, match="low < high"):
+        CableSettings(hip_rom_deg=(60.0, 10.0))

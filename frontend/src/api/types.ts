@@ -48,6 +48,24 @@ export interface KneeAssistSettings {
   mean_rad: number;
 }
 
+/** Settings of a cable-robot session (seed 001); torques in N·m, forces in N, ranges in degrees. */
+export interface CableSettings {
+  /** Share of torque versus position opposition, per eq. 41. */
+  alpha: number;
+  K_tau: number;
+  /** Delay of the desired state in samples (active-resistive, eq. 23). */
+  N_d: number;
+  M_d_Nms2_per_rad: number;
+  C_d_Nms_per_rad: number;
+  K_d_Nm_per_rad: number;
+  f_min_N: number;
+  f_max_N: number;
+  df_max_N: number;
+  /** Narrower than the patient's range, or null for theirs. */
+  hip_rom_deg: [number, number] | null;
+  knee_rom_deg: [number, number] | null;
+}
+
 export interface SessionCreate {
   /** Required by the server; filled from `?patient=` by the client when absent. */
   patient_id?: number;
@@ -58,6 +76,8 @@ export interface SessionCreate {
   trajectory?: Trajectory;
   /** Knee exoskeleton. */
   assist?: Partial<KneeAssistSettings>;
+  /** Cable robot. */
+  resist?: Partial<CableSettings>;
 }
 
 export const REJECT_REASONS = ['nan', 'range', 'stale', 'gap', 'decode'] as const;
@@ -87,6 +107,9 @@ export interface SessionRead {
   gains: Gains | null;
   trajectory: Trajectory;
   assist?: KneeAssistSettings | null;
+  /** Cable robot: its settings and the tau_m calibration in use (null: not calibrated). */
+  resist?: CableSettings | null;
+  calibration_id?: number | null;
   period_s?: number;
   started_at: string;
   stopped_at: string | null;

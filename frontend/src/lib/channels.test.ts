@@ -69,8 +69,19 @@ describe('chartsFor', () => {
     expect(charts[1]!.right).toBeUndefined();
   });
 
+  it('gives the cable robot a layout per joint, its tensions and its opposition share', () => {
+    const CABLE = ['t_s', 'theta_hip_rad', 'theta_knee_rad', 'theta_d_hip_rad', 'theta_d_knee_rad', 'tau_patient_hip_Nm',
+      'tau_patient_knee_Nm', 'tau_cable_hip_Nm', 'tau_cable_knee_Nm', 'tau_d_hip_Nm', 'tau_d_knee_Nm', 'f1_N', 'f2_N',
+      'f3_N', 'f4_N', 'sign_product_hip', 'sign_product_knee', 'opposition_share'];
+    const charts = chartsFor('cable', CABLE);
+    expect(charts.map((c) => c.id)).toEqual(['hip-angle', 'hip-torque', 'knee-angle', 'knee-torque', 'forces', 'opposition',
+      'more-other']);
+    expect(charts[3]!.series.map((s) => s.label)).toEqual(['patient (estimated)', 'cables', 'commanded']);
+    expect(charts[4]!.series).toHaveLength(4);
+  });
+
   it('falls back to grouping for other kinds', () => {
-    expect(chartsFor('cable', ['t_s', 'f1_N']).map((c) => c.id)).toEqual(['force']);
+    expect(chartsFor('treadmill', ['t_s', 'f1_N']).map((c) => c.id)).toEqual(['force']);
   });
 });
 

@@ -203,19 +203,59 @@ const KNEE_CHARTS: ChartSpec[] = [
   },
 ];
 
+/** The cable robot's charts (seed 001): per joint its angle and torques, the four tensions, the opposition. */
+const CABLE_CHARTS: ChartSpec[] = (['hip', 'knee'] as const).flatMap((joint): ChartSpec[] => [
+  {
+    id: `${joint}-angle`,
+    title: `${joint === 'hip' ? 'Hip' : 'Knee'} angle`,
+    series: [
+      { channel: `theta_${joint}_rad`, label: `${joint} angle`, scale: 'y' },
+      { channel: `theta_d_${joint}_rad`, label: 'desired', scale: 'y', dash: [12, 6] },
+    ],
+    left: { label: `${joint} angle [°]`, unit: '°' },
+  },
+  {
+    id: `${joint}-torque`,
+    title: `${joint === 'hip' ? 'Hip' : 'Knee'} torques`,
+    series: [
+      { channel: `tau_patient_${joint}_Nm`, label: 'patient (estimated)', scale: 'y' },
+      { channel: `tau_cable_${joint}_Nm`, label: 'cables', scale: 'y', dash: [12, 6] },
+      { channel: `tau_d_${joint}_Nm`, label: 'commanded', scale: 'y', dash: [3, 5] },
+    ],
+    left: { label: `${joint} torque [N·m]`, unit: 'N·m' },
+  },
+]).concat([
+  {
+    id: 'forces',
+    title: 'Cable tensions',
+    series: [1, 2, 3, 4].map((i) => ({ channel: `f${i}_N`, label: `cable ${i}`, scale: 'y' as const, dash: DASHES[i - 1] })),
+    left: { label: 'tension [N]', unit: 'N' },
+  },
+  {
+    id: 'opposition',
+    title: 'Opposition share',
+    series: [{ channel: 'opposition_share', label: 'share of samples opposing the patient', scale: 'y' }],
+    left: { label: 'opposition share', unit: '' },
+  },
+]);
+
+/** Device kinds with a layout of their own. */
+const KIND_CHARTS: Partial<Record<string, ChartSpec[]>> = { knee_exo: KNEE_CHARTS, cable: CABLE_CHARTS };
+
 /**
  * Charts for a device kind given the channels the stream sends. The knee
- * exoskeleton gets its own layout (series whose channel is not sent are left
- * out, and channels it does not name get generic charts after it); any other
- * kind gets {@link groupCharts}. The pneumatic rig keeps its own chart
- * component and does not come here.
+ * exoskeleton and the cable robot get their own layouts (series whose channel
+ * is not sent are left out, and channels a layout does not name get generic
+ * charts after it); any other kind gets {@link groupCharts}. The pneumatic rig
+ * keeps its own chart component and does not come here.
  */
 export function chartsFor(kind: DeviceKind | string, channels: readonly string[]): ChartSpec[] {
-  if (kind !== 'knee_exo') return groupCharts(channels);
+  const layout = KIND_CHARTS[kind];
+  if (!layout) return groupCharts(channels);
   const present = new Set(channels);
   const used = new Set<string>();
   const out: ChartSpec[] = [];
-  for (const spec of KNEE_CHARTS) {
+  for (const spec of layout) {
     const series = spec.series.filter((s) => present.has(s.channel));
     if (series.length === 0) continue;
     series.forEach((s) => used.add(s.channel));

@@ -4,12 +4,13 @@ import type { Device } from '../api/types';
 import { Alert, Card } from '../components/Card';
 import { StatusBadge } from '../components/StatusBadge';
 import { usePolling } from '../lib/usePolling';
+import { SESSION_KINDS } from '../lib/sessionKinds';
 
 const POLL_MS = 2000;
 
-/** Only the pneumatic rig has a session form so far. */
+/** An idle online device of a kind the New session page has a form for. */
 export function canStartSession(d: Device): boolean {
-  return d.online && d.kind === 'pneumatic' && d.busy_session_id === null;
+  return d.online && SESSION_KINDS.has(d.kind) && d.busy_session_id === null;
 }
 
 function formatPeriodMs(periodS: number): string {
@@ -31,7 +32,7 @@ function ActionCell({ device }: { device: Device }) {
   let why = 'Not available';
   if (!device.online) why = 'Offline';
   else if (device.busy_session_id) why = 'In use';
-  else if (device.kind !== 'pneumatic') why = 'No session form yet';
+  else if (!SESSION_KINDS.has(device.kind)) why = 'No session form for this kind';
   return <span className="muted">{why}</span>;
 }
 

@@ -22,10 +22,15 @@ import {
   type SessionFormValues,
 } from '../lib/sessionForm';
 import { DEFAULT_KNEE_FORM, validateKneeForm, type KneeFormErrors, type KneeFormField, type KneeFormValues } from '../lib/kneeSessionForm';
+import { DEFAULT_CABLE_FORM, validateCableForm, type CableFormErrors, type CableFormField, type CableFormValues } from '../lib/cableSessionForm';
+import { CableCalibrationState, CableSettingsFields } from '../components/cable/CableSettingsFields';
+import { calibrations, type CableCalibration } from '../api/calibration';
+import { currentCalibration } from '../lib/calibration';
+import { patients } from '../api/records';
+import type { Limits } from '../api/recordTypes';
 import { useActiveSessions } from '../session/ActiveSessions';
+import { KIND_NAMES, SESSION_KINDS } from '../lib/sessionKinds';
 
-/** Device kinds a session can be started on from this page. */
-const SESSION_KINDS = new Set(['pneumatic', 'knee_exo']);
 
 function serverErrorTitle(err: unknown): string {
   if (!(err instanceof ApiError)) return 'Could not start the session';
@@ -63,6 +68,14 @@ export function NewSessionPage() {
   // The knee exoskeleton's settings (kept while switching modes or devices).
   const [kneeValues, setKneeValues] = useState<KneeFormValues>(DEFAULT_KNEE_FORM);
   const [kneeErrors, setKneeErrors] = useState<KneeFormErrors>({});
+  // The cable robot's settings, and the patient's limits and calibration they depend on.
+  const [cableValues, setCableValues] = useState<CableFormValues>(DEFAULT_CABLE_FORM);
+  const [cableErrors, setCableErrors] = useState<CableFormErrors>({});
+  const [patientLimits, setPatientLimits] = useState<Limits | null>(null);
+  const [calibration, setCalibration] = useState<{ loaded: boolean; current: CableCalibration | null }>({
+    loaded: false,
+    current: null,
+  });
 
   // The patient's latest identified leg: the map's robust region covers it within
   // ±2 standard errors, as the backend's check at start does.
@@ -146,6 +159,30 @@ export function NewSessionPage() {
 
   const chosenKind = (devices ?? []).find((d) => d.id === values.device_id)?.kind ?? null;
   const isKnee = chosenKind === 'knee_exo';
+  const isCable = chosenKind === 'cable';
+  const patientId = patientParam && Number.isInteger(Number(patientParam)) && Number(patientParam) > 0 ? Number(patientParam) : null;
+  const setCable = (field: CableFormField, value: string) => {
+    setCableValues((v) => ({ ...v, [field]: value }));
+    setCableErrors((errs) => (errs[field] ? { ...errs, [field]: undefined } : errs));
+  };
+
+  // A cable session: the patient's range of motion (what a blank range means) and calibration.
+  useEffect(() => {
+    if (!isCable || patientId === null) return;
+    const ctrl = new AbortController();
+    setCalibration({ loaded: false, current: null });
+    patients
+      .get(patientId, ctrl.signal)
+      .then((p) => setPatientLimits(p.limits))
+      .catch(() => undefined); // the server checks the ranges anyway
+    calibrations
+      .list(patientId, ctrl.signal)
+      .then((rows) => setCalibration({ loaded: true, current: currentCalibration(rows) }))
+      .catch(() => {
+        if (!ctrl.signal.aborted) setCalibration({ loaded: true, current: null });
+      });
+    return () => ctrl.abort();
+  }, [isCable, patientId]);
   const setKnee = (field: KneeFormField, value: string) => {
     setKneeValues((v) => ({ ...v, [field]: value }));
     setKneeErrors((errs) => (errs[field] ? { ...errs, [field]: undefined } : errs));
@@ -157,6 +194,11 @@ export function NewSessionPage() {
     if (isKnee) {
       const checked = validateKneeForm(values.device_id, values.mode, kneeValues);
       setKneeErrors(checked.errors);
+      setErrors(checked.errors.device_id ? { device_id: checked.errors.device_id } : {});
+      request = checked.request;
+    } else if (isCable) {
+      const checked = validateCableForm(values.device_id, values.mode, cableValues);
+      setCableErrors(checked.errors);
       setErrors(checked.errors.device_id ? { device_id: checked.errors.device_id } : {});
       request = checked.request;
     } else {
@@ -218,7 +260,7 @@ export function NewSessionPage() {
                   <option value="">{devices === null && !devicesError ? 'Loading…' : 'Choose a device'}</option>
                   {online.map((d) => (
                     <option key={d.id} value={d.id}>
-                      {d.id} · {d.kind === 'knee_exo' ? 'knee exoskeleton' : d.kind}
+                      {d.id} · {KIND_NAMES[d.kind] ?? d.kind}
                       {d.busy_session_id ? ' (busy)' : ''}
                     </option>
                   ))}
@@ -252,6 +294,22 @@ export function NewSessionPage() {
               </p>
             ) : isKnee ? (
               <KneeSettingsFields mode={values.mode} values={kneeValues} errors={kneeErrors} onChange={setKnee} />
+            ) : isCable ? (
+              <>
+                <CableCalibrationState
+                  patientId={patientId}
+                  mode={values.mode}
+                  current={calibration.current}
+                  loaded={calibration.loaded || patientId === null}
+                />
+                <CableSettingsFields
+                  mode={values.mode}
+                  values={cableValues}
+                  errors={cableErrors}
+                  limits={patientLimits}
+                  onChange={setCable}
+                />
+              </>
             ) : (
               <>
             <fieldset>
