@@ -26,6 +26,7 @@ import asyncio
 import json
 import os
 import platform
+import signal
 import statistics
 import subprocess
 import sys
@@ -323,6 +324,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--logs", type=Path, default=None,
                         help="write the backend's and each device's log to this folder (with RUST_LOG, Zenoh's too)")
     args = parser.parse_args(argv)
+    # Killed (SIGTERM), still stop the backend, the devices and the hogs it started.
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     result = run(duration_s=args.duration_s, per_kind=args.per_kind, viewers=args.viewers, rotate_s=args.rotate_s,
                  hogs=args.hogs, logs=args.logs)
     text = json.dumps(result, indent=2)

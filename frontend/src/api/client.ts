@@ -147,18 +147,6 @@ export async function request<T>(path: string, opts: RequestOptions = {}): Promi
   return parsed as T;
 }
 
-/**
- * Sessions belong to a patient. The New session page is opened as
- * `/session/new?patient=<id>`; when the form's request carries no `patient_id`,
- * take it from that query parameter. An explicit `patient_id` always wins.
- */
-export function withPatientFromUrl(body: SessionCreate, search: string): SessionCreate {
-  if (body.patient_id !== undefined) return body;
-  const raw = new URLSearchParams(search).get('patient');
-  if (raw === null || !/^\d+$/.test(raw.trim())) return body;
-  return { ...body, patient_id: Number(raw.trim()) };
-}
-
 export const api = {
   health: (signal?: AbortSignal) => request<{ status: string }>('/api/health', { signal }),
   listDevices: (signal?: AbortSignal, background = false) => request<Device[]>('/api/devices', { signal, background }),
@@ -170,7 +158,7 @@ export const api = {
   createSession: (body: SessionCreate) =>
     request<SessionRead>('/api/sessions', {
       method: 'POST',
-      body: withPatientFromUrl(body, window.location.search),
+      body,
       timeoutMs: 25_000,
     }),
   stopSession: (id: string) =>

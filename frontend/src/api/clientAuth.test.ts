@@ -1,5 +1,5 @@
 import { afterEach, describe, expect, it, vi } from 'vitest';
-import { ApiError, fieldErrorsFrom422, parseRetryAfter, request, setUnauthorizedHandler, withPatientFromUrl } from './client';
+import { ApiError, api, fieldErrorsFrom422, parseRetryAfter, request, setUnauthorizedHandler } from './client';
 import type { SessionCreate } from './types';
 
 describe('parseRetryAfter', () => {
@@ -84,20 +84,21 @@ describe('background polls', () => {
   });
 });
 
-describe('withPatientFromUrl', () => {
+describe('api.createSession', () => {
+  afterEach(() => vi.unstubAllGlobals());
   const body: SessionCreate = {
+    patient_id: 7,
     device_id: 'rig-1',
     mode: 'passive',
     gains: { K_ad_N_per_m: 1, C_ad_N_s_per_m: 1, M_ad_kg: 0 },
     trajectory: { kind: 'hold', amplitude_m: 0 },
   };
-  it('adds patient_id from ?patient=', () => {
-    expect(withPatientFromUrl(body, '?device=rig-1&patient=12')).toEqual({ ...body, patient_id: 12 });
-  });
-  it('keeps an explicit patient_id and ignores junk', () => {
-    expect(withPatientFromUrl({ ...body, patient_id: 3 }, '?patient=12').patient_id).toBe(3);
-    expect(withPatientFromUrl(body, '?patient=abc')).toBe(body);
-    expect(withPatientFromUrl(body, '')).toBe(body);
+  it('sends the request the page built, as it is (the page names the patient)', async () => {
+    const fn = vi.fn(async () => new Response('{}', { status: 201 }));
+    vi.stubGlobal('fetch', fn);
+    await api.createSession(body);
+    const init = (fn.mock.calls[0] as unknown as [string, RequestInit])[1];
+    expect(JSON.parse(init.body as string)).toEqual(body);
   });
 });
 

@@ -67,7 +67,7 @@ export interface CableSettings {
 }
 
 export interface SessionCreate {
-  /** Required by the server; filled from `?patient=` by the client when absent. */
+  /** Required by the server; the page adds it to what a form's validator builds. */
   patient_id?: number;
   device_id: string;
   mode: SessionMode;

@@ -2,7 +2,7 @@
 // text, checked with the server's bounds (CableSettings) and turned into `resist`. Pure.
 
 import type { CableSettings, SessionCreate, SessionMode } from '../api/types';
-import { parseNumber } from './sessionForm';
+import { between, parseNumber, type Check } from './sessionForm';
 
 export interface CableFormValues {
   alpha: string;
@@ -52,9 +52,6 @@ export const CABLE_MODE_FIELDS: Record<SessionMode, CableFormField[]> = {
   passive: [...IMPEDANCE, ...FORCES, ...RANGE_FIELDS],
 };
 
-type Check = (n: number) => string | null;
-const between = (lo: number, hi: number, unit = ''): Check => (n) =>
-  n < lo || n > hi ? `Must be between ${lo} and ${hi}${unit ? ` ${unit}` : ''}` : null;
 const above = (lo: number, hi: number, unit: string): Check => (n) =>
   n <= lo || n > hi ? `Must be more than ${lo} and at most ${hi} ${unit}` : null;
 

@@ -2,7 +2,7 @@
 // typed text, checked and turned into `assist` (SI, radians). Pure.
 
 import type { SessionCreate, SessionMode } from '../api/types';
-import { parseNumber } from './sessionForm';
+import { between, parseNumber, type Check } from './sessionForm';
 
 export interface KneeFormValues {
   w_f_rad_s: string;
@@ -36,10 +36,6 @@ export const KNEE_MODE_FIELDS: Record<SessionMode, KneeFormField[]> = {
 };
 
 const DEG = Math.PI / 180;
-
-type Check = (n: number) => string | null;
-const between = (lo: number, hi: number, unit = ''): Check => (n) =>
-  n < lo || n > hi ? `Must be between ${lo} and ${hi}${unit ? ` ${unit}` : ''}` : null;
 
 // The same bounds as the server's schema (KneeAssistSettings), so a typo is caught here;
 // the stability and range checks are the server's (its 422 is shown as is).

@@ -29,6 +29,13 @@ export const DEFAULT_SESSION_FORM: SessionFormValues = {
 /** Largest trajectory amplitude accepted, either direction [m]. */
 export const MAX_AMPLITUDE_M = 0.1;
 
+/** A bound check of a parsed field: its message, or null when the value is fine. */
+export type Check = (n: number) => string | null;
+
+/** Inside [lo, hi] (with the unit in the message). */
+export const between = (lo: number, hi: number, unit = ''): Check => (n) =>
+  n < lo || n > hi ? `Must be between ${lo} and ${hi}${unit ? ` ${unit}` : ''}` : null;
+
 /**
  * Strict number parse: empty text is an error (Number('') would be 0), and a
  * decimal comma is accepted because many clinic keyboards use one.

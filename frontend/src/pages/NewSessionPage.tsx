@@ -26,7 +26,6 @@ import { DEFAULT_CABLE_FORM, validateCableForm, type CableFormErrors, type Cable
 import { CableCalibrationState, CableSettingsFields } from '../components/cable/CableSettingsFields';
 import { calibrations, type CableCalibration } from '../api/calibration';
 import { currentCalibration } from '../lib/calibration';
-import { patients } from '../api/records';
 import type { Limits } from '../api/recordTypes';
 import { useActiveSessions } from '../session/ActiveSessions';
 import { KIND_NAMES, SESSION_KINDS } from '../lib/sessionKinds';
@@ -48,7 +47,11 @@ function serverErrorTitle(err: unknown): string {
   }
 }
 
-export function NewSessionPage() {
+/**
+ * The form of a new session for ``patientId`` (null: none chosen yet, and nothing can
+ * start); ``patientLimits`` are the patient's, for what a blank range of motion means.
+ */
+export function NewSessionPage({ patientId, patientLimits }: { patientId: number | null; patientLimits: Limits | null }) {
   const [params] = useSearchParams();
   const navigate = useNavigate();
   const { update } = useActiveSessions();
@@ -71,7 +74,6 @@ export function NewSessionPage() {
   // The cable robot's settings, and the patient's limits and calibration they depend on.
   const [cableValues, setCableValues] = useState<CableFormValues>(DEFAULT_CABLE_FORM);
   const [cableErrors, setCableErrors] = useState<CableFormErrors>({});
-  const [patientLimits, setPatientLimits] = useState<Limits | null>(null);
   const [calibration, setCalibration] = useState<{ loaded: boolean; current: CableCalibration | null }>({
     loaded: false,
     current: null,
@@ -79,19 +81,17 @@ export function NewSessionPage() {
 
   // The patient's latest identified leg: the map's robust region covers it within
   // ±2 standard errors, as the backend's check at start does.
-  const patientParam = params.get('patient');
   const [identifiedLeg, setIdentifiedLeg] = useState<{ leg: LegImpedance; std: LegImpedance } | null>(null);
   useEffect(() => {
     setIdentifiedLeg(null);
-    const id = Number(patientParam);
-    if (!patientParam || !Number.isInteger(id) || id <= 0) return;
+    if (patientId === null) return;
     const ctrl = new AbortController();
     identifications
-      .list(id, ctrl.signal)
+      .list(patientId, ctrl.signal)
       .then((list) => setIdentifiedLeg(latestIdentifiedLeg(list)))
       .catch(() => undefined); // no history (or no access): the rig profile's leg
     return () => ctrl.abort();
-  }, [patientParam]);
+  }, [patientId]);
 
   // One load is enough here; the Devices page is the live view.
   useEffect(() => {
@@ -160,21 +160,16 @@ export function NewSessionPage() {
   const chosenKind = (devices ?? []).find((d) => d.id === values.device_id)?.kind ?? null;
   const isKnee = chosenKind === 'knee_exo';
   const isCable = chosenKind === 'cable';
-  const patientId = patientParam && Number.isInteger(Number(patientParam)) && Number(patientParam) > 0 ? Number(patientParam) : null;
   const setCable = (field: CableFormField, value: string) => {
     setCableValues((v) => ({ ...v, [field]: value }));
     setCableErrors((errs) => (errs[field] ? { ...errs, [field]: undefined } : errs));
   };
 
-  // A cable session: the patient's range of motion (what a blank range means) and calibration.
+  // A cable session: the patient's calibration (tau_m) or the way to make one.
   useEffect(() => {
     if (!isCable || patientId === null) return;
     const ctrl = new AbortController();
     setCalibration({ loaded: false, current: null });
-    patients
-      .get(patientId, ctrl.signal)
-      .then((p) => setPatientLimits(p.limits))
-      .catch(() => undefined); // the server checks the ranges anyway
     calibrations
       .list(patientId, ctrl.signal)
       .then((rows) => setCalibration({ loaded: true, current: currentCalibration(rows) }))
@@ -209,6 +204,11 @@ export function NewSessionPage() {
       request = checked.request;
     }
     if (!request) return;
+    if (patientId === null) {
+      setServerError({ title: 'Choose a patient first', message: 'Every session belongs to a patient; their limits apply to it.' });
+      return;
+    }
+    request = { ...request, patient_id: patientId };
     setSubmitting(true);
     setServerError(null);
     try {

@@ -15,11 +15,7 @@ export function patientParam(params: URLSearchParams): number | null {
   return /^\d+$/.test(raw) && Number(raw) > 0 ? Number(raw) : null;
 }
 
-/**
- * The New session page, with the patient the session is for above it.
- * The page itself is not touched: the API client adds `patient_id` from the
- * `?patient=` query parameter when the form sends none.
- */
+/** The New session page, with the patient the session is for above it (and passed to it). */
 export function NewSessionRoute() {
   const user = useUser();
   const [params, setParams] = useSearchParams();
@@ -100,7 +96,7 @@ export function NewSessionRoute() {
           )}
         </Card>
       </div>
-      <NewSessionPage />
+      <NewSessionPage patientId={p ? p.id : null} patientLimits={p?.limits ?? null} />
     </div>
   );
 }
