@@ -30,7 +30,6 @@ import type { Limits } from '../api/recordTypes';
 import { useActiveSessions } from '../session/ActiveSessions';
 import { KIND_NAMES, SESSION_KINDS } from '../lib/sessionKinds';
 
-
 function serverErrorTitle(err: unknown): string {
   if (!(err instanceof ApiError)) return 'Could not start the session';
   switch (err.status) {
@@ -71,7 +70,7 @@ export function NewSessionPage({ patientId, patientLimits }: { patientId: number
   // The knee exoskeleton's settings (kept while switching modes or devices).
   const [kneeValues, setKneeValues] = useState<KneeFormValues>(DEFAULT_KNEE_FORM);
   const [kneeErrors, setKneeErrors] = useState<KneeFormErrors>({});
-  // The cable robot's settings, and the patient's limits and calibration they depend on.
+  // The cable robot's settings, and the patient's calibration they depend on.
   const [cableValues, setCableValues] = useState<CableFormValues>(DEFAULT_CABLE_FORM);
   const [cableErrors, setCableErrors] = useState<CableFormErrors>({});
   const [calibration, setCalibration] = useState<{ loaded: boolean; current: CableCalibration | null }>({
