@@ -49,7 +49,6 @@ class DirectionCounters:
 
 @dataclass
 class _Direction:
-    out: socket.socket
     random: random.Random  # its own: the n-th datagram of a direction meets the same fate every run
     counters: DirectionCounters = field(default_factory=DirectionCounters)
     held: bytes | None = None  # a datagram waiting for the next one (reordering)
@@ -79,8 +78,8 @@ class ImpairingUdpRelay:
         self._client: tuple[str, int] | None = None
         self._impairment = Impairment()
         self._lock = threading.Lock()
-        self._to_router = _Direction(self._back, random.Random(seed))
-        self._to_client = _Direction(self._front, random.Random(seed + 1))
+        self._to_router = _Direction(random.Random(seed))
+        self._to_client = _Direction(random.Random(seed + 1))
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="impairing-relay", daemon=True)
         self._thread.start()
