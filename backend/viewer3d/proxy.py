@@ -409,7 +409,11 @@ async def _viewer_to_browser(browser: BrowserEnd, viewer: ViewerEnd, stall_s: fl
             return RelayEnd("viewer", code, viewer.close_reason or "the 3-D viewer closed")
         try:
             # One frame at a time: while this waits, nothing more is read from viser.
-            await asyncio.wait_for(browser.send(frame), stall_s)
+            # asyncio.timeout, not wait_for: Python 3.11's wait_for swallows a
+            # cancel that comes as the send completes, and the relay's end then
+            # waited forever for this task while it relayed on (a CI run, 2026-12-20).
+            async with asyncio.timeout(stall_s):
+                await browser.send(frame)
         except TimeoutError:
             return RelayEnd("stall", TRY_AGAIN_LATER, f"the browser took no 3-D view update for {stall_s:g} s")
         except Exception:  # the browser's socket went while we sent (Starlette, uvicorn or OS error)
@@ -502,6 +506,7 @@ async def relay(
 
 async def _quietly(close, timeout_s: float = 2.0) -> None:
     try:
-        await asyncio.wait_for(close, timeout_s)
+        async with asyncio.timeout(timeout_s):  # not wait_for: see _viewer_to_browser
+            await close
     except Exception:  # the other side is gone already, or stuck: the relay is over either way
         pass

@@ -259,3 +259,32 @@ def test_a_withdrawn_access_ends_the_relay_on_both_sides():
     assert (end.by, end.code) == ("access", POLICY_VIOLATION)
     assert browser.closed == (POLICY_VIOLATION, "signed out, or no longer allowed to see this session")
     assert viewer.closed == (GOING_AWAY, "access withdrawn") and stats.open == 0
+
+
+def test_a_cancel_as_a_send_completes_ends_the_relays_down_direction():
+    """The relay's end cancels its directions; a cancel that comes in the very step a
+    send to the browser completes must not be lost (Python 3.11's ``asyncio.wait_for``
+    lost it: the direction relayed on and the relay's end waited for it forever)."""
+    from backend.viewer3d.proxy import _viewer_to_browser
+
+    async def scenario():
+        me = {}
+
+        class CancelledWhileSending(FakeBrowser):
+            async def send(self, frame):
+                await super().send(frame)
+                me["task"].cancel()  # the access check ended the relay just now
+
+        class FiftyFrames(FakeViewer):  # then it closes: a lost cancel fails the test, never hangs it
+            async def recv(self):
+                if self.reads == 50:
+                    self.endless = False
+                return await super().recv()
+
+        browser, viewer = CancelledWhileSending(), FiftyFrames(endless=True, code=1000)
+        me["task"] = task = asyncio.create_task(_viewer_to_browser(browser, viewer, 1.0))
+        await asyncio.gather(task, return_exceptions=True)
+        return task, browser
+
+    task, browser = _run(scenario(), timeout_s=2.0)
+    assert task.cancelled() and browser.sent == [b"frame 1"]

@@ -135,7 +135,8 @@ def test_the_relay_serves_those_who_may_see_the_session(backend, start_device):
         assert r.status_code == 200, r.text
         t0 = time.monotonic()
         with pytest.raises(websockets.exceptions.ConnectionClosed):
-            while True:
+            while True:  # bounded: a view that stays open fails here, not at the suite's timeout
+                assert time.monotonic() - t0 < RECHECK_S + 10.0, "the view stayed open after the share was withdrawn"
                 ws.recv(timeout=RECHECK_S + 5.0)
         print(f"the view closed {time.monotonic() - t0:.1f} s after the share was withdrawn")
         assert (ws.close_code, ws.close_reason) == (1008, "signed out, or no longer allowed to see this session")
