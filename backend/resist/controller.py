@@ -9,6 +9,31 @@ range of motion), so nothing moves with a configuration that cannot work.
 (or any sequence of the same 11 floats) and returns the 4 cable forces with
 diagnostics. It works on plain floats and preallocated buffers; nothing is
 allocated per sample beyond small tuples.
+
+Lag compensation (``ControllerConfig.lag_compensation``, beyond the paper):
+eqs. 13-14 give tau_p_hat(k) from the sensors of sample k-1, so the law opposes
+the patient's torque of the previous sample, and right after the patient's
+torque changes sign it opposes the old sign (the ``late_estimate`` losses of
+:mod:`backend.resist.opposition`). ``"none"`` is the paper's law. ``"predict"``
+feeds the torque term ``-alpha K_tau tau_p`` of eqs. 21/25 with a one-step
+linear extrapolation of the estimate::
+
+    tau_p_law(k) = tau_p_hat(k) + (tau_p_hat(k) - tau_p_hat(k-1))
+
+Why this predictor: tau_p_hat(k) is exact up to the tau_m fit error and refers
+to sample k-1, so the missing step is a pure one-sample delay; the patient's
+torque is smooth on that scale (eqs. 46-48: each step is 0.9-1.1 times the step
+of the smooth tau_r, the rate at most 7.5-14 N m per sample), so the first-order
+Taylor step is the least-assumption, causal predictor that is exact on a ramp
+and flips the sign one sample earlier at a linear zero crossing. It needs no
+model of the patient (tau_r is unknown to the controller) and costs two floats
+of state. Only the torque term is extrapolated: tau_hat in the acceleration
+prediction of eq. 25 stays the eq. 14 value, because extrapolating it too
+strengthens the impedance terms against the torque term near a knee crossing
+and costs more samples (seeds 0-2, 20 s: knee 94.35-94.50 % against 96.80-97.05 %
+with the torque term alone and 96.10-96.20 % without compensation). The
+prediction starts at k = 2, once two estimates exist (tau_p_hat(0) is the
+placeholder 0 of eq. 42), and restarts when the tau_m fit changes.
 """
 
 from __future__ import annotations
@@ -33,7 +58,18 @@ from hardware.plants.cable_leg import (
     leg_terms,
 )
 
-__all__ = ["ControllerConfig", "ControllerOutput", "CableController", "ConfigError", "DEFAULT_RANGE_OF_MOTION_RAD"]
+__all__ = [
+    "ControllerConfig",
+    "ControllerOutput",
+    "CableController",
+    "ConfigError",
+    "DEFAULT_RANGE_OF_MOTION_RAD",
+    "LAG_COMPENSATIONS",
+]
+
+#: How the law treats the one-sample delay of tau_p_hat (eqs. 13-14): the paper's
+#: ``"none"``, or ``"predict"`` (one-step linear extrapolation; see the module notes).
+LAG_COMPENSATIONS = ("none", "predict")
 
 #: Pain-free range of motion (hip, knee) the therapist sets; defaults cover eq. 43 with margin.
 DEFAULT_RANGE_OF_MOTION_RAD = ((math.radians(-100.0), math.radians(15.0)), (math.radians(-5.0), math.radians(130.0)))
@@ -68,6 +104,9 @@ class ControllerConfig:
         The calibrated tau_m model (:class:`~backend.resist.calibration.InnateTorqueFit`).
     min_singular_value_m : float
         Geometry check threshold (see :func:`hardware.plants.cable_leg.check_cable_geometry`).
+    lag_compensation : {"none", "predict"}
+        ``"none"`` (the paper): the torque term acts on tau_p_hat(k) of eq. 18;
+        ``"predict"``: on its one-step linear extrapolation (see the module notes).
     """
 
     gains: ImpedanceGains = field(default_factory=ImpedanceGains)
@@ -80,6 +119,7 @@ class ControllerConfig:
     initial_forces_N: tuple = (0.1, 0.1, 0.1, 0.1)
     innate_fit: object = None
     min_singular_value_m: float = 5e-3
+    lag_compensation: str = "none"
 
     def validate(self) -> None:
         """Raise a ``ValueError`` subclass naming what is wrong.
@@ -94,6 +134,8 @@ class ControllerConfig:
             raise LimitsError("limits must be a ForceLimits")
         if not (math.isfinite(self.period_s) and self.period_s > 0):
             raise ConfigError(f"control period T must be positive, got {self.period_s!r}")
+        if self.lag_compensation not in LAG_COMPENSATIONS:
+            raise ConfigError(f"lag_compensation must be one of {', '.join(LAG_COMPENSATIONS)}, got {self.lag_compensation!r}")
         if len(self.initial_forces_N) != 4:
             raise ConfigError("initial_forces_N must hold 4 forces")
         self.limits.check_forces(self.initial_forces_N)
@@ -118,7 +160,13 @@ class ControllerConfig:
 
 
 class ControllerOutput(NamedTuple):
-    """One sample of the controller: the command and what it was based on."""
+    """One sample of the controller: the command and what it was based on.
+
+    ``tau_p_hat_Nm`` is eq. 18's estimate (the patient's torque of sample k-1);
+    ``tau_p_law_Nm`` is what the torque term of eq. 25 acted on: the same, or its
+    one-step prediction with ``lag_compensation="predict"``. ``sign_product`` is
+    ``sign(tau_p_hat) * sign(tau_cable)`` of this sample.
+    """
 
     forces_N: tuple
     tau_d_Nm: tuple
@@ -131,6 +179,7 @@ class ControllerOutput(NamedTuple):
     exact: bool
     residual_Nm: float
     in_range: bool  # theta inside the therapist's range of motion (a session may stop when not)
+    tau_p_law_Nm: tuple = (0.0, 0.0)
 
 
 def _sign(x: float) -> float:
@@ -169,6 +218,8 @@ class CableController:
         self._hi = [0.0] * 4
         (h_lo, h_hi), (k_lo, k_hi) = config.range_of_motion_rad
         self._rom = (h_lo, h_hi, k_lo, k_hi)
+        self._predict = config.lag_compensation == "predict"
+        self._tp_prev = None  # tau_p_hat(k-1), once there is a real estimate
 
     def reset(self) -> None:
         """Back to the state before the first sample."""
@@ -177,6 +228,7 @@ class CableController:
     def set_innate_fit(self, fit) -> None:
         """Use a (new) calibrated tau_m model from the next sample on."""
         self.estimator.innate_fit = fit
+        self._tp_prev = None  # a difference across two fits would be a step, not a trend
 
     def step(self, m) -> ControllerOutput:
         """One control sample.
@@ -201,6 +253,14 @@ class CableController:
         bf1 = bp[0] * m[7] + bp[1] * m[8] + bp[2] * m[9] + bp[3] * m[10]
         bf2 = bp[4] * m[7] + bp[5] * m[8] + bp[6] * m[9] + bp[7] * m[10]
         th1, th2, tm1, tm2, tp1, tp2 = self.estimator.update((m[5], m[6]), (t1, t2), (w1, w2), (bf1, bf2))
+        lp1, lp2 = tp1, tp2  # the patient torque the law opposes
+        if self._predict:
+            prev = self._tp_prev
+            if prev is not None:
+                # tau_p_hat(k) is tau_p(k-1): one Taylor step to sample k (see the module notes).
+                lp1, lp2 = tp1 + (tp1 - prev[0]), tp2 + (tp2 - prev[1])
+            if self.k >= 1:  # tau_p_hat(0) is eq. 42's placeholder, not an estimate
+                self._tp_prev = (tp1, tp2)
 
         # Desired state.
         k = self.k
@@ -222,7 +282,7 @@ class CableController:
         m11, m12, m22, cw1, cw2, g1, g2 = leg_terms(leg, t1, t2, w1, w2)
         bias = (cw1 + leg.C1_Nms_per_rad * w1 + leg.K1_Nm_per_rad * t1 + g1,
                 cw2 + leg.C2_Nms_per_rad * w2 + leg.K2_Nm_per_rad * t2 + g2)
-        tau_d = commanded_torque(g, (m11, m12, m22), bias, (th1, th2), (tp1, tp2),
+        tau_d = commanded_torque(g, (m11, m12, m22), bias, (th1, th2), (lp1, lp2),
                                  (d1 - t1, d2 - t2), (dw1 - w1, dw2 - w2), (da1, da2))
 
         # Forces: exact distribution inside the bounds of eq. 28.
@@ -257,4 +317,5 @@ class CableController:
             exact,
             residual,
             self._rom[0] <= t1 <= self._rom[1] and self._rom[2] <= t2 <= self._rom[3],
+            (lp1, lp2),
         )

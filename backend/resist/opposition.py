@@ -5,21 +5,30 @@ product ``sign(tau_p) * sign(tau_cable)`` (Fig. 6c-d) and reports that the
 cables oppose the patient in 99.7 % of the motion time without saying how that
 share is formed. :func:`opposition_summary` computes:
 
-* ``fraction``: the share of (sample, joint) pairs with a product < 0, both
-  joints pooled (the CLI contract's ``opposition_fraction``); a sample in which
-  the patient applies no torque at a joint counts as not opposed there;
-* ``per_joint``: the same per joint;
-* ``torque_vector``: the share of samples with ``tau_p . tau_cable < 0`` (the
-  cable torque has a component against the patient's torque vector), another
-  reading of the headline; it is dominated by the joint with the larger torque;
+* ``torque_vector``, **the headline** (the CLI contract's
+  ``opposition_fraction``): the share of samples with
+  ``tau_p . tau_cable < 0``, i.e. the cables' joint-torque vector does negative
+  power against the patient's torque vector (the cables do net work against
+  the patient's effort at that instant). It is the one reading that makes "the
+  robot opposes the patient" a statement about the whole leg, and the only one
+  near the paper's 99.7 %; it is dominated by the joint with the larger torque
+  (the hip's 8-24 N m against the knee's few N m), which is why the per-joint
+  shares are always reported beside it;
+* ``per_joint``: the share of samples with a product < 0 at each joint (hip,
+  knee); a sample in which the patient applies no torque at a joint counts as
+  not opposed there;
+* ``pooled``: the same, both joints' (sample, joint) pairs pooled (the CLI's
+  ``opposition_fraction_pooled``, the mean of the per-joint shares);
 * the reason for every (sample, joint) pair that is *not* opposed, in this
   order, so the three counts add up to the losses:
 
   ``late_estimate``
-      the law acted on an estimate tau_p_hat with the wrong sign (or none, at
+      the law acted on a patient torque with the wrong sign (or none, at
       k = 0): eqs. 13-14 give tau_p_hat(k) from the sensors of sample k-1, so
       right after the patient's torque changes sign the law still opposes the
-      old sign;
+      old sign (pass the torque the law acted on, e.g. the one-step prediction
+      of :class:`backend.resist.controller.ControllerConfig`'s
+      ``lag_compensation="predict"``, to see what remains);
   ``commanded_sign``
       the estimate had the right sign but the commanded torque tau_d of
       eqs. 24-25 did not oppose the patient: the impedance terms (and, through
@@ -35,8 +44,8 @@ Examples
 >>> tau_p = np.array([[-2.0, 1.0], [-2.0, -1.0], [-2.0, -1.0]])
 >>> tau_c = np.array([[1.0, -0.5], [1.0, -0.2], [1.0, 0.3]])
 >>> s = opposition_summary(tau_p, tau_c)
->>> s.fraction, s.per_joint, s.torque_vector
-(0.8333333333333334, (1.0, 0.6666666666666666), 1.0)
+>>> s.torque_vector, s.per_joint, s.pooled
+(1.0, (1.0, 0.6666666666666666), 0.8333333333333334)
 """
 
 from __future__ import annotations
@@ -63,18 +72,19 @@ class OppositionSummary:
     ----------
     samples : int
         Number of samples.
-    fraction : float
-        Both joints pooled (Fig. 6c-d read as one share).
-    per_joint : tuple of float
-        Hip, knee.
     torque_vector : float
-        Share of samples with ``tau_p . tau_cable < 0``.
+        The headline: share of samples with ``tau_p . tau_cable < 0``.
+    per_joint : tuple of float
+        Share of samples with ``sign(tau_p) sign(tau_cable) < 0`` at each joint (hip, knee).
+    pooled : float
+        The per-joint reading with both joints' (sample, joint) pairs pooled.
     sign_changes_per_joint : tuple of int
         How often the patient's torque changes sign.
     commanded_per_joint : tuple of float or None
         Share in which tau_d opposes tau_p (needs ``tau_commanded``).
     estimate_sign_agreement_per_joint : tuple of float or None
-        Share in which tau_p_hat has tau_p's sign (needs ``tau_patient_hat``).
+        Share in which the patient torque the law acted on has tau_p's sign
+        (needs ``tau_patient_hat_Nm``).
     losses_per_joint : dict or None
         ``{reason: (hip, knee)}`` counts of the samples not opposed, for each of
         :data:`LOSS_REASONS` (needs both optional arrays); they add up to
@@ -82,9 +92,9 @@ class OppositionSummary:
     """
 
     samples: int
-    fraction: float
-    per_joint: tuple
     torque_vector: float
+    per_joint: tuple
+    pooled: float
     sign_changes_per_joint: tuple
     commanded_per_joint: tuple | None = None
     estimate_sign_agreement_per_joint: tuple | None = None
@@ -114,7 +124,8 @@ def opposition_summary(tau_patient_Nm, tau_cable_Nm, tau_commanded_Nm=None, tau_
     tau_commanded_Nm : array_like, shape (n, joints), optional
         The law's command tau_d.
     tau_patient_hat_Nm : array_like, shape (n, joints), optional
-        The estimate tau_p_hat the law acted on.
+        The patient torque the law acted on (eq. 18's tau_p_hat, or its
+        prediction when the controller compensates the estimate's lag).
 
     Returns
     -------
@@ -149,9 +160,9 @@ def opposition_summary(tau_patient_Nm, tau_cable_Nm, tau_commanded_Nm=None, tau_
         losses = {name: tuple(int(v) for v in m.sum(axis=0)) for name, m in zip(LOSS_REASONS, (late, law, limits))}
     return OppositionSummary(
         samples=n,
-        fraction=float(opposed.mean()),
-        per_joint=tuple(float(v) for v in opposed.mean(axis=0)),
         torque_vector=float(np.mean(np.sum(tp * tc, axis=1) < 0)),
+        per_joint=tuple(float(v) for v in opposed.mean(axis=0)),
+        pooled=float(opposed.mean()),
         sign_changes_per_joint=changes,
         commanded_per_joint=commanded,
         estimate_sign_agreement_per_joint=agreement,

@@ -8,6 +8,16 @@ the four tensions, always within the session's force limits and step limit.
 The session ends when a joint leaves the patient's range of motion or the
 cables' joint torque exceeds the patient's limit; the robot's safe state ramps
 every cable down to its minimum tension.
+
+The live opposition shares use the reading of the offline headline
+(:mod:`backend.resist.opposition`): ``opposition_share`` is the share of samples
+with ``tau_p . tau_cable < 0``, ``opposition_share_hip`` and
+``opposition_share_knee`` the shares with opposite signs at each joint. Live, the
+patient's torque is eq. 14's estimate tau_p_hat(k), which is the torque of
+sample k-1, so it is compared with the cables' torque of sample k-1: the shares
+run one sample behind, like the torque sensors, and they are not biased by the
+law's own lag (comparing tau_p_hat(k) with the torque commanded at k would count
+a lag-compensated law as wrong at every sign change it anticipated).
 """
 
 from __future__ import annotations
@@ -49,6 +59,9 @@ class CableLawSpec:
         The patient's calibrated tau_m (``InnateTorqueFit.to_dict()``), if any.
     reference : ReferenceMotion or MotionThenRest, optional
         The motion the passive and assisted modes track (default: eq. 43).
+    lag_compensation : {"none", "predict"}
+        What the law's torque term acts on: eq. 18's tau_p_hat (the paper) or its
+        one-step prediction (:data:`backend.resist.controller.LAG_COMPENSATIONS`).
     """
 
     gains: ImpedanceGains
@@ -57,6 +70,7 @@ class CableLawSpec:
     max_torque_Nm: float
     innate_fit: dict | None = None
     reference: object = None
+    lag_compensation: str = "none"
 
     kind = "cable"
     channels = (
@@ -78,6 +92,8 @@ class CableLawSpec:
         "sign_product_hip",
         "sign_product_knee",
         "opposition_share",
+        "opposition_share_hip",
+        "opposition_share_knee",
     )
     viewer_channels = channels
 
@@ -89,7 +105,8 @@ class CableLawSpec:
             fit = InnateTorqueFit.from_dict(self.innate_fit)
         extra = {} if self.reference is None else {"reference": self.reference}
         return ControllerConfig(
-            gains=self.gains, limits=self.limits, period_s=period_s, range_of_motion_rad=self.rom_rad, innate_fit=fit, **extra
+            gains=self.gains, limits=self.limits, period_s=period_s, range_of_motion_rad=self.rom_rad, innate_fit=fit,
+            lag_compensation=self.lag_compensation, **extra
         )
 
     def build(self, period_s: float) -> "CableLaw":
@@ -110,8 +127,11 @@ class CableLaw:
         self.spec = spec
         self.controller = CableController(spec.controller_config(period_s))
         self._rom = tuple((lo - ROM_MARGIN_RAD, hi + ROM_MARGIN_RAD) for lo, hi in spec.rom_rad)
-        self._opposing = 0
-        self._counted = 0
+        self._tau_cable_prev = None  # the cables' torque of the previous sample
+        self._compared = 0
+        self._opposing = 0  # samples with tau_p . tau_cable < 0
+        self._opposing_hip = 0
+        self._opposing_knee = 0
 
     def set_gains(self, gains: Mapping[str, float]) -> None:
         raise LawFault("the cable robot's gains are set at session start; start a new session to change them")
@@ -128,12 +148,19 @@ class CableLaw:
         for joint, torque in zip(_JOINTS, out.tau_cable_Nm):
             if abs(torque) > self.spec.max_torque_Nm:
                 raise LawFault(f"cable torque at the {joint} {torque:.1f} N m beyond the patient's limit {self.spec.max_torque_Nm:.0f} N m")
-        # Opposition as the paper's Fig. 6c-d: samples where patient and cable torques have opposite signs.
-        for product in out.sign_product:
-            if product != 0:
-                self._counted += 1
-                self._opposing += product < 0
-        share = self._opposing / self._counted if self._counted else 0.0
+        # tau_p_hat(k) is the patient's torque of sample k-1: judge it against the cables' torque of k-1.
+        prev = self._tau_cable_prev
+        if prev is not None:
+            p1, p2 = out.tau_p_hat_Nm
+            self._compared += 1
+            self._opposing += p1 * prev[0] + p2 * prev[1] < 0
+            self._opposing_hip += p1 * prev[0] < 0
+            self._opposing_knee += p2 * prev[1] < 0
+        self._tau_cable_prev = out.tau_cable_Nm
+        n = self._compared
+        share, share_hip, share_knee = (
+            (self._opposing / n, self._opposing_hip / n, self._opposing_knee / n) if n else (0.0, 0.0, 0.0)
+        )
         f1, f2, f3, f4 = out.forces_N
         row = (
             t_s,
@@ -154,6 +181,8 @@ class CableLaw:
             out.sign_product[0],
             out.sign_product[1],
             share,
+            share_hip,
+            share_knee,
         )
         return (f1, f2, f3, f4), row
 
@@ -254,6 +283,6 @@ def cable_law_spec(
     )
     spec = CableLawSpec(gains=gains, limits=limits, rom_rad=rom_rad,
                         max_torque_Nm=float(patient_limits["max_joint_torque_Nm"]), innate_fit=innate_fit,
-                        reference=reference)
+                        reference=reference, lag_compensation=settings.lag_compensation)
     spec.build(float(device_info.get("period_s", 0.01)))  # the controller's own checks
     return spec

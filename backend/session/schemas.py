@@ -80,6 +80,9 @@ class CableSettings(BaseModel):
     ``K_d`` are the desired impedance of eqs. 21-25, the same for both joints.
     The force limits are narrowed to the robot's and the patient's; a range of
     motion, if given, must lie inside the patient's (otherwise it is theirs).
+    ``lag_compensation`` is what the law's torque term acts on: ``"none"`` (the
+    paper) eq. 14's patient-torque estimate, which is one sample late, or
+    ``"predict"`` its one-step linear prediction (``backend.resist.controller``).
     """
 
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
@@ -95,6 +98,7 @@ class CableSettings(BaseModel):
     df_max_N: float = Field(default=2.0, gt=0, le=1000)
     hip_rom_deg: tuple[float, float] | None = None
     knee_rom_deg: tuple[float, float] | None = None
+    lag_compensation: Literal["none", "predict"] = "none"
 
     @model_validator(mode="after")
     def _ranges_ordered(self) -> "CableSettings":

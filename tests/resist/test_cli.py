@@ -17,13 +17,16 @@ def test_json_and_trace(tmp_path, capsys):
                  "--trace", str(trace), "--json"])
     assert code == 0
     out = json.loads(capsys.readouterr().out)
-    for key in ("opposition_fraction", "max_force_N", "min_force_N", "max_force_step_N"):
+    for key in ("opposition_fraction", "opposition_fraction_pooled", "max_force_N", "min_force_N", "max_force_step_N"):
         assert isinstance(out[key], float)
+    assert out["lag_compensation"] == "none" and len(out["opposition_fraction_per_joint"]) == 2
+    # The pooled share is the mean of the per-joint shares; the headline is the torque-vector reading.
+    assert out["opposition_fraction_pooled"] == pytest.approx(sum(out["opposition_fraction_per_joint"]) / 2)
     assert len(out["rms_tracking_error_rad"]) == 2
     # Every (sample, joint) pair that is not opposed has one reason.
     losses = out["opposition_losses_per_joint"]
     assert sorted(losses) == ["commanded_sign", "force_limits", "late_estimate"]
-    assert sum(sum(v) for v in losses.values()) == round(2 * out["samples"] * (1 - out["opposition_fraction"]))
+    assert sum(sum(v) for v in losses.values()) == round(2 * out["samples"] * (1 - out["opposition_fraction_pooled"]))
     assert out["max_force_N"] <= 90.0 and out["min_force_N"] >= 0.1 and out["max_force_step_N"] <= 2.0
     with trace.open() as fh:
         rows = list(csv.reader(fh))

@@ -13,7 +13,7 @@ def test_each_loss_gets_exactly_one_reason_in_order():
     tau_d = np.array([[-1.0], [-0.5], [-0.2], [0.4], [0.0], [-1.0]])  # sample 2: the command has the patient's sign
     tau_c = np.array([[-1.0], [-0.5], [-0.2], [-0.1], [0.3], [-1.0]])  # sample 3: the cables could not follow
     s = opposition_summary(tau_p, tau_c, tau_d, tau_hat)
-    assert s.samples == 6 and s.per_joint == (2 / 6,) and s.fraction == 2 / 6
+    assert s.samples == 6 and s.per_joint == (2 / 6,) and s.pooled == 2 / 6 and s.torque_vector == 2 / 6
     # A sample with tau_p = 0 is not opposed; its estimate agrees (0 = 0) and the command does not oppose.
     assert s.losses_per_joint == {"late_estimate": (1,), "commanded_sign": (2,), "force_limits": (1,)}
     assert sum(v[0] for v in s.losses_per_joint.values()) == round(s.samples * (1 - s.per_joint[0]))
@@ -28,7 +28,7 @@ def test_torque_vector_reading_weighs_the_larger_torque():
     tau_p = np.array([[-20.0, 0.3], [-18.0, 0.2]])
     tau_c = np.array([[12.0, 0.1], [11.0, 0.05]])
     s = opposition_summary(tau_p, tau_c)
-    assert s.per_joint == (1.0, 0.0) and s.fraction == 0.5 and s.torque_vector == 1.0
+    assert s.per_joint == (1.0, 0.0) and s.pooled == 0.5 and s.torque_vector == 1.0
     assert s.losses_per_joint is None and s.commanded_per_joint is None
 
 

@@ -234,7 +234,12 @@ const CABLE_CHARTS: ChartSpec[] = (['hip', 'knee'] as const).flatMap((joint): Ch
   {
     id: 'opposition',
     title: 'Opposition share',
-    series: [{ channel: 'opposition_share', label: 'share of samples opposing the patient', scale: 'y' }],
+    // The torque vector (tau_p . tau_cable < 0, the headline) and each joint's sign reading.
+    series: [
+      { channel: 'opposition_share', label: 'torque vector (τp·τcable < 0)', scale: 'y' },
+      { channel: 'opposition_share_hip', label: 'hip', scale: 'y', dash: [12, 6] },
+      { channel: 'opposition_share_knee', label: 'knee', scale: 'y', dash: [3, 5] },
+    ],
     left: { label: 'opposition share', unit: '' },
   },
 ]);
