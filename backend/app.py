@@ -34,6 +34,8 @@ from backend.config import Settings
 from backend.database.core import Database, upgrade
 from backend.patient.views import router as patient_router
 from backend.recording.views import router as recording_router
+from backend.review.views import patient_router as progress_router
+from backend.review.views import router as clinical_router
 from backend.user.views import router as user_router
 from backend.device.service import DeviceRegistry
 from backend.device.views import router as device_router
@@ -138,6 +140,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.include_router(router)
     app.include_router(identification_router)
     app.include_router(calibration_router)
+    app.include_router(clinical_router)
+    app.include_router(progress_router)
     app.include_router(viewer3d_router)
 
     app.add_middleware(AccessLog)

@@ -26,6 +26,7 @@ ACTIONS = (
     "patient.limits.update",
     "patient.assignments.update",
     "patient.timeline.read",
+    "patient.progress.read",
     "patient.identification.create",
     "patient.identification.read",
     "patient.calibration.create",

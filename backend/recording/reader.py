@@ -393,6 +393,32 @@ class Recording:
             events=events,
         )
 
+    def arrays(self) -> dict[str, dict[str, np.ndarray]]:
+        """Every state and command frame as full-resolution columns, for analyses.
+
+        Returns
+        -------
+        dict
+            ``{"state": {"seq", "t_ns", "flags", <state channel>, ...},
+            "command": {"seq", "state_seq", "t_ns", <command channel>, ...}}``,
+            one row per frame in file order.  ``seq`` and ``state_seq`` are
+            unwrapped past 2**32 (a command's ``state_seq`` on the scale of the
+            state frames' ``seq``, so the two compare directly).  Read-only
+            views of the loaded tables: copy before changing them.
+        """
+        tb = self._tables
+
+        def frozen(a: np.ndarray) -> np.ndarray:
+            view = a.view()
+            view.flags.writeable = False
+            return view
+
+        state = {"seq": tb.state_seq, "t_ns": tb.state_t_ns, "flags": tb.state_flags}
+        state.update({name: tb.state_values[:, i] for i, name in enumerate(self.state_channels)})
+        command = {"seq": tb.command_seq, "state_seq": tb.command_state_seq, "t_ns": tb.command_t_ns}
+        command.update({name: tb.command_values[:, i] for i, name in enumerate(self.command_channels)})
+        return {"state": {k: frozen(v) for k, v in state.items()}, "command": {k: frozen(v) for k, v in command.items()}}
+
     def _column(self, name: str) -> np.ndarray:
         tables = self._tables
         if name in self.state_channels:

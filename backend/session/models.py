@@ -32,3 +32,5 @@ class SessionRecord(Base):
     stats: Mapped[dict | None] = mapped_column(JSON, nullable=True)
     recording_path: Mapped[str | None] = mapped_column(String(255), nullable=True)
     recording_duration_s: Mapped[float | None] = mapped_column(Float, nullable=True)
+    # backend.review.clinical's summary, stored when the session ends (or on first read).
+    clinical_summary: Mapped[dict | None] = mapped_column(JSON, nullable=True)

@@ -398,6 +398,18 @@ class SessionManager:
                 self._save(s)
             except Exception:  # a full disk must not keep the device marked busy
                 log.exception("could not save the end of session %s", s.id)
+                continue
+            # The recorder has closed the file: summarise it for the review and the
+            # patient's progress, in the compute pool, without holding up the stop.
+            threading.Thread(target=self._summarise, args=(s.id,), name="session-summary", daemon=True).start()
+
+    def _summarise(self, session_id: str) -> None:
+        from backend.review.service import store_summary  # the review reads recordings; not needed before an end
+
+        try:
+            store_summary(database=self._db, compute=self._kind_context.compute, session_id=session_id)
+        except Exception as exc:  # computed when first read instead (a backend shutting down, a busy pool)
+            log.warning("clinical summary of session %s not stored now (%s: %s)", session_id, type(exc).__name__, exc)
 
     def live(self, *, session_id: str) -> Session | None:
         with self._lock:
