@@ -74,7 +74,7 @@ function TopBar() {
         {error ? (
           <StatusBadge tone="danger" label="Server unreachable" title={error} />
         ) : (
-          <StatusBadge tone="ok" label="Server connected" />
+          <StatusBadge tone="ok" label="Connected" title="The server answers" />
         )}
       </span>
       <UserMenu />
