@@ -17,6 +17,7 @@ import { LoginPage } from './pages/LoginPage';
 import { NewPatientPage } from './pages/NewPatientPage';
 import { NewSessionRoute } from './pages/NewSessionRoute';
 import { NotFoundPage } from './pages/NotFoundPage';
+import { ProgressPage } from './pages/ProgressPage';
 import { IdentificationPage } from './pages/IdentificationPage';
 import { PatientProfilePage } from './pages/PatientProfilePage';
 import { PatientsPage } from './pages/PatientsPage';
@@ -136,6 +137,7 @@ export function App() {
           <Route path="/patients/new" element={<NewPatientPage />} />
           <Route path="/patients/:id" element={<PatientProfilePage />} />
           <Route path="/patients/:id/identification" element={<IdentificationPage />} />
+          <Route path="/patients/:id/progress" element={<ProgressPage />} />
           <Route path="/session" element={<Navigate to="/session/new" replace />} />
           <Route path="/session/new" element={<NewSessionRoute />} />
           <Route path="/session/:id" element={<LiveSessionPage />} />

@@ -17,6 +17,7 @@ import type {
   UserCreate,
   UserPatch,
 } from './recordTypes';
+import type { ClinicalSummary, ProgressRow } from '../lib/clinicalSummary';
 import { auditQuery, patientsQuery, seriesQuery, type AuditFilters, type SeriesWindow } from '../lib/query';
 
 const enc = encodeURIComponent;
@@ -52,6 +53,9 @@ export const patients = {
   putAssignments: (id: number, body: Assignments) =>
     request<Patient | Assignments>(`/api/patients/${id}/assignments`, { method: 'PUT', body }),
   timeline: (id: number, signal?: AbortSignal) => request<TimelineEntry[]>(`/api/patients/${id}/timeline`, { signal }),
+  /** One row per ended session, oldest first (a first read may compute old sessions' summaries). */
+  progress: (id: number, signal?: AbortSignal) =>
+    request<ProgressRow[]>(`/api/patients/${id}/progress`, { signal, timeoutMs: 60000 }),
 };
 
 export const recordings = {
@@ -71,6 +75,8 @@ export const recordings = {
     request<RecordingEvent[]>(`/api/sessions/${enc(sessionId)}/recording/events`, { signal }),
   summary: (sessionId: string, signal?: AbortSignal) =>
     request<RecordingSummary>(`/api/sessions/${enc(sessionId)}/recording/summary`, { signal, timeoutMs: 20000 }),
+  clinicalSummary: (sessionId: string, signal?: AbortSignal) =>
+    request<ClinicalSummary>(`/api/sessions/${enc(sessionId)}/clinical-summary`, { signal, timeoutMs: 30000 }),
   csvUrl: (sessionId: string) => `/api/sessions/${enc(sessionId)}/export.csv`,
   mcapUrl: (sessionId: string) => `/api/sessions/${enc(sessionId)}/recording.mcap`,
 };

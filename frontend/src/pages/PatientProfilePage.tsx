@@ -80,6 +80,9 @@ export function PatientProfilePage() {
           {formatAge(patient.birth_date)} · {patient.sex} · born {patient.birth_date}
         </span>
         <span className="spacer" />
+        <Link className="btn" to={`/patients/${patient.id}/progress`} data-testid="btn-progress-for-patient">
+          Progress
+        </Link>
         <Link className="btn" to={`/patients/${patient.id}/identification`} data-testid="btn-identification-for-patient">
           Leg identification
         </Link>

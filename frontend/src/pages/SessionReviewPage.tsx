@@ -7,8 +7,11 @@ import { Button } from '../components/Button';
 import { Alert, Card } from '../components/Card';
 import { EmgReview } from '../components/knee/EmgReview';
 import { PatientLink } from '../components/records/PatientLink';
+import { ClinicalSummaryCard } from '../components/review/ClinicalSummaryCard';
+import { Disclosure } from '../components/Disclosure';
 import { EVENT_STYLE, ReviewChart, type ChartColumns } from '../components/ReviewChart';
 import { SessionStateBadge } from '../components/StatusBadge';
+import { KEY_CHANNELS, isKind } from '../lib/clinicalSummary';
 import { fixed, formatDateTime } from '../lib/format';
 import { settingsSummary } from '../lib/kneeFormat';
 import { normalizeEvents, normalizeSummary } from '../lib/recording';
@@ -42,7 +45,7 @@ const REFETCH_DELAY_MS = 150;
 function SummaryCard({ summary }: { summary: RecordingSummary }) {
   const events = Object.entries(summary.events ?? {});
   return (
-    <Card title="Summary">
+    <Card title="Recording">
       <dl className="kv" data-testid="review-summary">
         <dt>Duration [s]</dt>
         <dd data-testid="summary-duration">{fixed(summary.duration_s, 1)}</dd>
@@ -158,6 +161,7 @@ export function SessionReviewPage() {
   const session = useLoad((signal) => api.getSession(id, signal), [id]);
   const summary = useLoad(async (signal) => normalizeSummary(await recordings.summary(id, signal)), [id]);
   const events = useLoad(async (signal) => normalizeEvents(await recordings.events(id, signal)), [id]);
+  const clinical = useLoad((signal) => recordings.clinicalSummary(id, signal), [id]);
 
   const duration = summary.data?.duration_s ?? session.data?.recording?.duration_s ?? null;
   const channels = useMemo(() => {
@@ -166,6 +170,14 @@ export function SessionReviewPage() {
     const units = Object.fromEntries(Object.entries(s.channels).map(([k, v]) => [k, v.unit]));
     return sortChannels(Object.keys(s.channels), units);
   }, [summary.data]);
+
+  // A clinician's channels first; the controller's internals behind "Engineering details".
+  const kind = session.data?.device_kind ?? 'pneumatic';
+  const keyChannels = useMemo(
+    () => (isKind(kind) ? channels.filter((c) => KEY_CHANNELS[kind].includes(c)) : channels.slice(0, 2)),
+    [channels, kind],
+  );
+  const otherChannels = useMemo(() => channels.filter((c) => !keyChannels.includes(c)), [channels, keyChannels]);
 
   const [view, setView] = useState<TimeWindow | null>(null);
   const [series, setSeries] = useState<RecordingSeries | null>(null);
@@ -233,6 +245,24 @@ export function SessionReviewPage() {
     (s?.recording && !s.recording.available) ||
     (summary.cause instanceof ApiError && (summary.cause.status === 404 || summary.cause.status === 409));
   const eventList = events.data ?? [];
+
+  const chart = (name: string) => {
+    const du = displayUnit(summary.data?.channels[name]?.unit ?? '');
+    return (
+      <ReviewChart
+        key={name}
+        channel={name}
+        label={channelLabel(name)}
+        unit={du.unit}
+        color={UNIT_COLOR[du.unit] ?? OTHER_COLOR}
+        data={columns[name] ?? [[], [], [], []]}
+        view={view ?? { t0: 0, t1: 1 }}
+        events={eventList}
+        onZoom={zoomTo}
+        onReset={reset}
+      />
+    );
+  };
   const zoomed = view !== null && duration !== null && !sameWindow(view, fullWindow(duration));
 
   return (
@@ -335,7 +365,15 @@ export function SessionReviewPage() {
       {summary.data && !noRecording && (
         <>
           <div className="grid-2 grid-2-even">
-            <SummaryCard summary={summary.data} />
+            {clinical.data ? (
+              <ClinicalSummaryCard summary={clinical.data} />
+            ) : clinical.error ? (
+              <Alert tone="danger" title="Could not compute the session summary" testId="clinical-summary-error">
+                {clinical.error}
+              </Alert>
+            ) : (
+              <p className="muted">Computing the session summary…</p>
+            )}
             {events.error ? (
               <Alert tone="danger" title="Could not load the events">
                 {events.error}
@@ -352,7 +390,7 @@ export function SessionReviewPage() {
           <Card
             title={
               <>
-                Recorded channels{' '}
+                Movement and effort{' '}
                 <span className="muted" data-testid="review-window">
                   {view ? `${fixed(view.t0, 2)}–${fixed(view.t1, 2)} s` : ''}
                   {duration !== null ? ` of ${fixed(duration, 2)} s` : ''}
@@ -381,28 +419,21 @@ export function SessionReviewPage() {
               </Button>
               <span className="muted chart-note">Drag across a chart to zoom in; double-click to show all.</span>
             </div>
-            <div ref={chartsRef} className="review-charts">
-              {view &&
-                channels.map((name) => {
-                  const du = displayUnit(summary.data?.channels[name]?.unit ?? '');
-                  return (
-                    <ReviewChart
-                      key={name}
-                      channel={name}
-                      label={channelLabel(name)}
-                      unit={du.unit}
-                      color={UNIT_COLOR[du.unit] ?? OTHER_COLOR}
-                      data={columns[name] ?? [[], [], [], []]}
-                      view={view}
-                      events={eventList}
-                      onZoom={zoomTo}
-                      onReset={reset}
-                    />
-                  );
-                })}
+            <div ref={chartsRef} className="review-charts" data-testid="review-key-charts">
+              {view && keyChannels.map(chart)}
             </div>
           </Card>
-          <ChannelStatsCard summary={summary.data} channels={channels} />
+          <Disclosure
+            storageKey="review-engineering"
+            title="Engineering details: every recorded channel, frame counts and channel statistics"
+            testId="review-engineering"
+          >
+            <SummaryCard summary={summary.data} />
+            <Card title="Other recorded channels">
+              <div className="review-charts">{view && otherChannels.map(chart)}</div>
+            </Card>
+            <ChannelStatsCard summary={summary.data} channels={channels} />
+          </Disclosure>
         </>
       )}
       {!summary.data && !summary.error && <p className="muted">Loading the recording…</p>}
