@@ -1,3 +1,4 @@
+import { RIG_LABELS, cycleEvery } from '../lib/clinicalLabels';
 import { useCallback, useEffect, useRef, useState, type FormEvent } from 'react';
 import { useNavigate, useSearchParams } from 'react-router-dom';
 import { ApiError, api, errorMessage } from '../api/client';
@@ -312,10 +313,11 @@ export function NewSessionPage({ patientId, patientLimits }: { patientId: number
             ) : (
               <>
             <fieldset>
-              <legend>Admittance gains</legend>
+              <legend>How the rig responds (admittance gains)</legend>
               <div className="form-row">
                 <TextField
-                  label="K_ad stiffness"
+                  label={RIG_LABELS.K_ad.label}
+                  hint={RIG_LABELS.K_ad.hint}
                   unit="N/m"
                   name="K_ad"
                   inputMode="decimal"
@@ -326,7 +328,8 @@ export function NewSessionPage({ patientId, patientLimits }: { patientId: number
                   error={errors.K_ad}
                 />
                 <TextField
-                  label="C_ad damping"
+                  label={RIG_LABELS.C_ad.label}
+                  hint={RIG_LABELS.C_ad.hint}
                   unit="N·s/m"
                   name="C_ad"
                   inputMode="decimal"
@@ -337,7 +340,8 @@ export function NewSessionPage({ patientId, patientLimits }: { patientId: number
                   error={errors.C_ad}
                 />
                 <TextField
-                  label="M_ad mass"
+                  label={RIG_LABELS.M_ad.label}
+                  hint={RIG_LABELS.M_ad.hint}
                   unit="kg"
                   name="M_ad"
                   inputMode="decimal"
@@ -381,7 +385,7 @@ export function NewSessionPage({ patientId, patientLimits }: { patientId: number
                   ))}
                 </SelectField>
                 <TextField
-                  label="Amplitude"
+                  label={RIG_LABELS.amplitude.label}
                   unit="m"
                   name="amplitude_m"
                   inputMode="decimal"
@@ -389,11 +393,12 @@ export function NewSessionPage({ patientId, patientLimits }: { patientId: number
                   value={values.amplitude_m}
                   onChange={set('amplitude_m')}
                   error={errors.amplitude_m}
-                  hint={`Between −${MAX_AMPLITUDE_M} and ${MAX_AMPLITUDE_M} m`}
+                  hint={`${RIG_LABELS.amplitude.hint} Between −${MAX_AMPLITUDE_M} and ${MAX_AMPLITUDE_M} m.`}
                 />
                 {values.trajectory_kind === 'sine' && (
                   <TextField
-                    label="Frequency"
+                    label={RIG_LABELS.frequency.label}
+                    hint={cycleEvery(Number(values.frequency_hz)) ?? RIG_LABELS.frequency.hint}
                     unit="Hz"
                     name="frequency_hz"
                     inputMode="decimal"

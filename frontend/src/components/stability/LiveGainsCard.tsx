@@ -1,3 +1,4 @@
+import { RIG_LABELS } from '../../lib/clinicalLabels';
 import { useCallback, useEffect, useState, type FormEvent } from 'react';
 import { ApiError, api, errorMessage } from '../../api/client';
 import type { Gains, SessionRead } from '../../api/types';
@@ -99,7 +100,8 @@ export function LiveGainsCard({ session, onApplied }: LiveGainsCardProps) {
       <form onSubmit={onSubmit} noValidate data-testid="live-gains-form">
         <div className="form-row">
           <TextField
-            label="K_ad stiffness"
+            label={RIG_LABELS.K_ad.label}
+            hint={RIG_LABELS.K_ad.hint}
             unit="N/m"
             name="K_ad"
             inputMode="decimal"
@@ -109,7 +111,8 @@ export function LiveGainsCard({ session, onApplied }: LiveGainsCardProps) {
             error={K === null || K < 0 ? 'Enter a number ≥ 0' : undefined}
           />
           <TextField
-            label="C_ad damping"
+            label={RIG_LABELS.C_ad.label}
+            hint={RIG_LABELS.C_ad.hint}
             unit="N·s/m"
             name="C_ad"
             inputMode="decimal"

@@ -1,3 +1,5 @@
+import { MARGIN_HINT } from '../../lib/clinicalLabels';
+import { Disclosure } from '../Disclosure';
 import { useEffect, useMemo, useState } from 'react';
 import { errorMessage } from '../../api/client';
 import {
@@ -163,22 +165,20 @@ export function StabilityPanel({ K, C, M, stroke, leg, legStd, onChange, onMap }
   return (
     <div className="stability-panel" data-testid="stability-panel">
       <div className="stability-readout" aria-live="polite">
-        <div className="stability-margin" data-testid="stability-margin">
-          <span className="label">Margin 1 − ρ</span>{' '}
-          <strong>{nominalRadius === null ? '—' : (1 - nominalRadius).toFixed(3)}</strong>{' '}
-          <span className="sub">nominal, live</span>
-          {check && (
+        <div className="stability-margin" data-testid="stability-margin" title={MARGIN_HINT}>
+          <span className="label">Stability margin</span>{' '}
+          {check ? (
             <>
-              {' · '}
               <strong data-testid="stability-worst-margin">{check.margin.toFixed(3)}</strong>{' '}
               <span className="sub">
-                worst case over{' '}
-                {check.n_cases > 1
-                  ? `${check.n_cases} cases (planned stroke${leg || legStd ? ', leg uncertainty' : ''})`
-                  : 'this operating point'}
+                worst case
+                {check.n_cases > 1 ? ` over the planned stroke${leg || legStd ? ' and the leg’s uncertainty' : ''}` : ''}
               </span>
             </>
+          ) : (
+            <strong>—</strong>
           )}
+          <span className="sub stability-hint">{MARGIN_HINT}</span>
         </div>
         <div
           className={`badge ${check ? (check.ok ? 'badge-ok' : 'badge-danger') : 'badge-neutral'}`}
@@ -226,8 +226,25 @@ export function StabilityPanel({ K, C, M, stroke, leg, legStd, onChange, onMap }
             </li>
           </ul>
         </div>
-        <div className="stability-locus-col">{locus && <RootLocusView locus={locus} K={K} limit={limit} />}</div>
       </div>
+      <Disclosure storageKey="stability-engineering" title="Engineering details: spectral radius and root locus" testId="stability-engineering">
+        <p className="stability-margin" data-testid="stability-engineering-margin">
+          <span className="label">Margin 1 − ρ</span>{' '}
+          <strong>{nominalRadius === null ? '—' : (1 - nominalRadius).toFixed(3)}</strong>{' '}
+          <span className="sub">nominal, live</span>
+          {check && (
+            <>
+              {' · '}
+              <strong>{check.margin.toFixed(3)}</strong>{' '}
+              <span className="sub">
+                worst case over {check.n_cases > 1 ? `${check.n_cases} cases` : 'this operating point'} (ρ: spectral
+                radius of the discrete closed loop, seed 002)
+              </span>
+            </>
+          )}
+        </p>
+        <div className="stability-locus-col">{locus && <RootLocusView locus={locus} K={K} limit={limit} />}</div>
+      </Disclosure>
     </div>
   );
 }
