@@ -9,12 +9,12 @@ PY := $(VENV)/bin/python
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 FRONTEND_SRC := $(shell find frontend/src frontend/index.html frontend/vite.config.ts frontend/tsconfig*.json -type f 2>/dev/null)
 
-.PHONY: run test test-slow bench venv frontend chromium postgres clean
+.PHONY: run test test-slow bench venv frontend chromium postgres pdftools clean
 
 run: venv frontend
 	$(VENV)/bin/rehab run
 
-test: venv frontend chromium postgres
+test: venv frontend chromium postgres pdftools
 	cd frontend && npm test
 	$(PY) -m pytest -m "not slow"
 
@@ -44,6 +44,10 @@ frontend/dist/index.html: frontend/node_modules/.installed $(FRONTEND_SRC)
 
 chromium:
 	@command -v chromium >/dev/null || { $(SUDO) apt-get update -qq && $(SUDO) env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium; }
+
+# The report tests render the session PDF to an image (pdftoppm) and read its text (pdftotext).
+pdftools:
+	@command -v pdftoppm >/dev/null || { $(SUDO) apt-get update -qq && $(SUDO) env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq poppler-utils; }
 
 # The PostgreSQL tests start their own throw-away server from Debian's binaries.
 postgres:

@@ -38,6 +38,7 @@ ACTIONS = (
     "session.review",
     "session.export.csv",
     "session.export.mcap",
+    "session.report.export",
     "device.rearm",
     "audit.search",
 )

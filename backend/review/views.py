@@ -7,6 +7,13 @@
     404 for an unknown session, one of a patient the user may not see, or one
     without a recording; 409 while the recording is not readable. Audited as
     ``session.review``, like the other review routes.
+``GET /api/sessions/{id}/report.pdf``
+    The session's report for the patient's file, one to three A4 pages
+    (:mod:`backend.review.report`): facts, settings and gains (with the
+    stability check of the pneumatic rig's), the clinical summary above, the
+    key plots, the events and a signature block. Same 404 and 409 as the
+    clinical summary; read and drawn in the compute pool. Sent as an
+    attachment, never cached. Audited as ``session.report.export``.
 ``GET /api/patients/{id}/progress``
     One row per ended session of the patient, oldest first, with the
     session's headline numbers (:data:`backend.review.clinical.HEADLINE_KEYS`);
@@ -21,7 +28,7 @@ from __future__ import annotations
 
 from datetime import datetime
 
-from fastapi import APIRouter, Depends, HTTPException, Request
+from fastapi import APIRouter, Depends, HTTPException, Request, Response
 from fastapi.concurrency import run_in_threadpool
 from pydantic import BaseModel
 from sqlalchemy.orm import Session as DbSession
@@ -31,6 +38,7 @@ from backend.auth.dependencies import client_ip, get_db, require_role
 from backend.compute import run_for_request
 from backend.ids import PathId
 from backend.patient.service import PatientNotFound, visible_patient
+from backend.review.report_job import report_facts, report_job
 from backend.review.service import (
     ENDED_STATES,
     clinical_job,
@@ -93,6 +101,30 @@ async def clinical_summary_route(session_id: str, request: Request, db: DbSessio
     await run_in_threadpool(record, db, action="session.review", actor=user, target_type="session", target_id=session_id,
            patient_id=row.patient_id, ip=client_ip(request))
     return summary
+
+
+@router.get(
+    "/{session_id}/report.pdf",
+    response_class=Response,
+    responses={200: {"content": {"application/pdf": {}}, "description": "The report, one to three A4 pages"}, 404: {}, 409: {}},
+)
+async def report_route(session_id: str, request: Request, db: DbSession = Depends(get_db),
+                       user: User = Depends(anyone)) -> Response:
+    """The session's report as a PDF: facts, settings, clinical summary, plots, events and a signature line."""
+    try:
+        row = await run_in_threadpool(visible_session_record, db, user=user, session_id=session_id)
+    except PatientNotFound as exc:
+        raise HTTPException(404, f"unknown session {session_id!r}") from exc
+    summary = await _summary(request, db, row)  # the stored summary: the report shows what the review shows
+    facts = await run_in_threadpool(report_facts, db, row, exported_by=user)
+    # The profile the gains were checked against at start (a test's bare app has no settings: the default).
+    rig_profile = getattr(getattr(request.app.state, "settings", None), "rig_profile", "seed-002")
+    pdf = await run_for_request(request, report_job, row.recording_path or "", facts, summary, rig_profile)
+    await run_in_threadpool(record, db, action="session.report.export", actor=user, target_type="session",
+                            target_id=session_id, patient_id=row.patient_id, ip=client_ip(request))
+    # A patient's record: a download, never left in a shared browser's or proxy's cache.
+    headers = {"Content-Disposition": f'attachment; filename="session-{row.id}.pdf"', "Cache-Control": "no-store"}
+    return Response(pdf, media_type="application/pdf", headers=headers)
 
 
 @patient_router.get("/{patient_id}/progress", response_model=list[ProgressRow], responses={404: {}})

@@ -62,6 +62,7 @@ POLICY: dict[tuple[str, str], set[str] | None] = {
     ("GET", "/api/sessions/{session_id}/export.csv"): ALL,
     ("GET", "/api/sessions/{session_id}/recording.mcap"): ALL,
     ("GET", "/api/sessions/{session_id}/clinical-summary"): ALL,
+    ("GET", "/api/sessions/{session_id}/report.pdf"): ALL,
     ("GET", "/api/stability/rigs"): ALL,
     ("POST", "/api/stability/map"): ALL,
     ("POST", "/api/stability/check"): ALL,
