@@ -30,6 +30,7 @@ from backend.session.telemetry import TelemetryBuffer
 from hardware.protocol import keys
 from hardware.realtime import make_current_thread_realtime
 from hardware.protocol.frames import (
+    CommandFlags,
     CommandFrame,
     EstopAction,
     EstopFrame,
@@ -148,6 +149,7 @@ class SessionRunner:
         self._lock = threading.Lock()
         self._thread: threading.Thread | None = None
         self._command_seq = 0
+        self._last_command: CommandFrame | None = None  # answered at the end by a RELEASE
         self._running = threading.Event()
         self._pending_gains = None
 
@@ -176,11 +178,13 @@ class SessionRunner:
         with self._lock:
             self._pending_gains = gains
 
-    def request_stop(self, reason: str = "stopped by user") -> None:
-        """Ask the loop to stop; the device falls to its safe state by its watchdog."""
+    def request_stop(self, reason: str = "stopped by user", *, release: bool = True) -> None:
+        """Ask the loop to stop. With ``release`` its last command tells the device to go to
+        its safe state at once (a normal end); without, the device falls to it by its watchdog
+        (the backend is gone: the device must see a lost controller, as it would on a host's crash)."""
         with self._lock:
             if self._stop_request is None:
-                self._stop_request = (SessionState.STOPPED, reason)
+                self._stop_request = (SessionState.STOPPED, reason, release)
         self._wake()
 
     def fault(self, reason: str) -> None:
@@ -241,10 +245,12 @@ class SessionRunner:
             event = {"kind": kind, "t_ns": time.time_ns(), **fields}
             self.zenoh.put(self.events_key, json.dumps(event).encode())
 
-    def _finish(self, state: SessionState, reason: str) -> None:
+    def _finish(self, state: SessionState, reason: str, release: bool = True) -> None:
         self.state = state
         self.stop_reason = reason
         self._event({"stopped": "stop", "estopped": "estop"}.get(state.value, "fault"), reason=reason)
+        if release:
+            self._release()
         for handle in (self._state_sub, self._command_pub):
             try:
                 handle.undeclare()
@@ -252,6 +258,20 @@ class SessionRunner:
                 pass
         log.info("session on %s ended: %s (%s)", self.device_id, state.value, reason)
         self._running.set()
+
+    def _release(self) -> None:
+        """Tell the device the session is over: it goes to its safe state now, as a
+        normal end and not a watchdog trip (if this frame is lost, the watchdog does it)."""
+        last = self._last_command
+        if last is None:
+            return
+        self._command_seq += 1
+        frame = CommandFrame(self._command_seq, time.time_ns(), self.session_tag, last.state_seq, int(CommandFlags.RELEASE),
+                             last.values)
+        try:
+            self._command_pub.put(encode(frame))
+        except Exception:  # the Zenoh session is closing: the watchdog ends it instead
+            pass
 
     def _run(self) -> None:
         self.realtime = make_current_thread_realtime()
@@ -336,6 +356,7 @@ class SessionRunner:
             self.stats.u_c_clipped += 1
         self._command_seq += 1
         command = CommandFrame(self._command_seq, time.time_ns(), self.session_tag, frame.seq, 0, tuple(out))
+        self._last_command = command
         raw = encode(command)
         self._command_pub.put(raw)
         latency_s = (time.time_ns() - frame.t_ns) * 1e-9

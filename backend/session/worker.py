@@ -117,14 +117,14 @@ def _worker_main(spec: WorkerSpec, conn: Connection) -> None:
             if conn.poll(PUBLISH_INTERVAL_S):
                 try:
                     request = conn.recv()
-                except EOFError:
-                    request = {"type": "stop", "reason": "backend process gone"}
+                except EOFError:  # no release: the device must see its controller lost
+                    request = {"type": "stop", "reason": "backend process gone", "release": False}
                 if request.get("type") == "gains":
                     runner.change_gains(dict(request["gains"]))
                 elif request.get("type") == "estop":
                     runner.estop(request.get("reason", "e-stop pressed"))
                 elif request.get("type") == "stop":
-                    runner.request_stop(request.get("reason", "stopped by user"))
+                    runner.request_stop(request.get("reason", "stopped by user"), release=request.get("release", True))
                 elif request.get("type") == "fault":
                     runner.fault(request.get("reason", "fault"))
             finished = runner.state.finished
@@ -138,7 +138,7 @@ def _worker_main(spec: WorkerSpec, conn: Connection) -> None:
                 try:
                     conn.send(runner.status())
                 except (BrokenPipeError, OSError):
-                    runner.request_stop("backend process gone")
+                    runner.request_stop("backend process gone", release=False)
             if finished:
                 break
     finally:

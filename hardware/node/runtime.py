@@ -42,6 +42,7 @@ from hardware.node.plant import Plant
 from hardware.node.watchdog import FRESH_COMMAND_PERIODS, MAX_WATCHDOG_S, watchdog_s_for
 from hardware.protocol import keys
 from hardware.protocol.frames import (
+    CommandFlags,
     CommandFrame,
     EmgFrame,
     EstopAction,
@@ -82,6 +83,8 @@ class NodeStatus:
     commands_applied: int = 0
     commands_foreign: int = 0  # valid frames from a session that does not own the device
     commands_late: int = 0  # valid frames answering a state older than FRESH_COMMAND_PERIODS: not taken
+    released: bool = False  # the owner ended its session with a RELEASE command (not a watchdog trip)
+    releases: int = 0
     estop_frames: int = 0
     estop_rejected: int = 0
     safe_state: bool = True
@@ -226,6 +229,14 @@ class DeviceNode:
             if st.owner_tag is not None and frame.session_tag != st.owner_tag and not owner_gone:
                 st.commands_foreign += 1
                 return
+            if frame.flags & CommandFlags.RELEASE:
+                # Honoured whatever its age: it only sends the device to its safe state.
+                if frame.session_tag == st.owner_tag:
+                    st.released = True
+                    st.releases += 1
+                    self._latest_command = None
+                    self._command_event.set()
+                return
             age_periods = (self._seq - frame.state_seq) % (1 << 32)
             if age_periods > FRESH_COMMAND_PERIODS:
                 st.commands_late += 1  # the command held meanwhile stays
@@ -239,6 +250,7 @@ class DeviceNode:
                     st.command_gaps_over_2_periods += 1
                     st.events.append((now, f"command gap {gap_s * 1e3:.1f} ms"))
             st.owner_tag = frame.session_tag
+            st.released = False
             self._latest_command = frame
             st.last_command_monotonic = now
             st.last_command_device_s = self._device_time_s(now)
@@ -290,6 +302,7 @@ class DeviceNode:
                         "commands_applied": st.commands_applied,
                         "commands_foreign": st.commands_foreign,
                         "commands_late": st.commands_late,
+                        "releases": st.releases,
                         "command_gap_max_s": st.command_gap_max_s,
                         "command_gaps_over_2_periods": st.command_gaps_over_2_periods,
                         "command_age_max_periods": st.command_age_max_periods,
@@ -378,10 +391,11 @@ class DeviceNode:
                 device_now = self._device_time_s(now)
                 last_command_at, last_command_dev = st.last_command_monotonic, st.last_command_device_s
                 # "No valid command for the watchdog time", in device time from the last one.
-                tripped = last_command_dev is None or device_now - last_command_dev >= watchdog_s - 1e-4 * period
+                tripped = (st.released or last_command_dev is None
+                           or device_now - last_command_dev >= watchdog_s - 1e-4 * period)
                 newly_tripped = tripped and not st.watchdog_tripped
                 if newly_tripped:
-                    st.events.append((now, "watchdog"))
+                    st.events.append((now, "released" if st.released else "watchdog"))
                 st.watchdog_tripped = tripped
                 safe = tripped or st.estop_latched or self._latest_command is None
                 if safe and not st.safe_state:
@@ -393,7 +407,9 @@ class DeviceNode:
                 if command is not None:
                     st.commands_applied += 1
                 st.ticks += 1
-            if newly_tripped and self.status.commands_applied:
+            if newly_tripped and self.status.released:
+                log.info("device %s: released by its session, safe state", self.device_id)
+            elif newly_tripped and self.status.commands_applied:
                 rejects = self.command_validator.counters.as_dict()
                 log.warning(
                     "device %s: watchdog tripped, no valid command for %.0f ms of device time (%.0f ms on the clock;"

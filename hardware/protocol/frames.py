@@ -32,6 +32,7 @@ __all__ = [
     "FrameDecodeError",
     "StateFlags",
     "StateFrame",
+    "CommandFlags",
     "CommandFrame",
     "EmgFrame",
     "EstopFrame",
@@ -73,6 +74,15 @@ class StateFlags(enum.IntFlag):
     WATCHDOG_TRIPPED = 4  # no valid command for the watchdog's number of periods
     COMMAND_ACTIVE = 8  # a session's command is being applied this period
     SENSOR_FAULT = 16  # a sensor read was invalid this period
+
+
+class CommandFlags(enum.IntFlag):
+    """Bits of a command frame."""
+
+    NONE = 0
+    # The session has ended: go to the safe state now and let the device go,
+    # instead of waiting for the watchdog (a normal end, not a fault).
+    RELEASE = 1
 
 
 class EstopAction(enum.IntEnum):

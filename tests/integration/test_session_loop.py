@@ -151,3 +151,27 @@ def test_live_gain_changes_are_checked_like_the_start(backend, start_device):
     events = backend.client.get(f"/api/sessions/{s['id']}/recording/events").json()
     changes = [e for e in events if e["kind"] == "gain_change"]
     assert len(changes) == 1 and changes[0]["detail"]["K_ad_N_per_m"] == 8000.0
+
+
+def test_a_normal_stop_releases_the_device_at_once_and_quietly(backend, start_device, caplog):
+    import logging
+
+    node = start_device()
+    s = start_session(backend)
+    time.sleep(0.5)
+    assert not node.status.safe_state
+    with caplog.at_level(logging.INFO, logger="hardware.node.runtime"):
+        assert backend.client.post(f"/api/sessions/{s['id']}/stop").json()["state"] == "stopped"
+        deadline = time.monotonic() + 5.0
+        while not node.status.safe_state and time.monotonic() < deadline:
+            time.sleep(0.01)
+    st = node.status
+    # The session's last command said so (RELEASE): the safe state follows at once, not
+    # after the watchdog's hold, and the device logs an end, not a lost controller.
+    assert st.safe_state and st.released and st.releases == 1
+    assert "released by its session" in caplog.text and "watchdog tripped" not in caplog.text
+    assert st.safe_state_since_device_s - st.last_command_device_s < node.watchdog_s
+    # Released, the device takes the next session at once.
+    s2 = start_session(backend)
+    assert backend.client.post(f"/api/sessions/{s2['id']}/stop").json()["state"] == "stopped"
+    assert node.status.releases == 2
