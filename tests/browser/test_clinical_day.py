@@ -3,7 +3,8 @@
 For the pneumatic rig, the knee exoskeleton and the cable robot in turn: the
 session is started from the New session page with its defaults, watched live,
 stopped and reviewed (the clinician's summary first, equal to the API's; the
-engineering details folded, and remembered when opened); then the Progress
+engineering details folded, and remembered when opened) and its PDF report
+downloaded; then the Progress
 page shows the three sessions, one section per device kind.
 """
 
@@ -48,6 +49,21 @@ def _run_one(page, backend, device_id: str, kind: str) -> str:
     return session_id
 
 
+def _download_report(page, session_id: str, tmp_path: Path) -> None:
+    with page.expect_download(timeout=60_000) as download:
+        page.get_by_test_id("btn-export-pdf").click()
+    path = tmp_path / f"{session_id}.pdf"
+    download.value.save_as(path)
+    assert download.value.suggested_filename == f"session-{session_id}.pdf"
+    head = path.read_bytes()[:5]
+    assert head == b"%PDF-", head
+    from pypdf import PdfReader
+
+    reader = PdfReader(path)
+    assert 1 <= len(reader.pages) <= 3
+    assert "Test Patient" in reader.pages[0].extract_text()
+
+
 def _review(page, backend, session_id: str, kind: str) -> None:
     page.get_by_test_id("link-review").click()
     card = page.get_by_test_id("clinical-summary")
@@ -78,6 +94,7 @@ def test_a_day_on_three_devices_then_the_patients_progress(backend, device_proce
     for device_id, kind in DEVICES:
         sessions[kind] = _run_one(page, backend, device_id, kind)
         _review(page, backend, sessions[kind], kind)
+        _download_report(page, sessions[kind], tmp_path)
         if kind == "knee_exo":
             _keep(page, tmp_path, "review-clinical-knee.png")
         if kind == "pneumatic":

@@ -77,6 +77,7 @@ export const recordings = {
     request<RecordingSummary>(`/api/sessions/${enc(sessionId)}/recording/summary`, { signal, timeoutMs: 20000 }),
   clinicalSummary: (sessionId: string, signal?: AbortSignal) =>
     request<ClinicalSummary>(`/api/sessions/${enc(sessionId)}/clinical-summary`, { signal, timeoutMs: 30000 }),
+  reportUrl: (sessionId: string) => `/api/sessions/${enc(sessionId)}/report.pdf`,
   csvUrl: (sessionId: string) => `/api/sessions/${enc(sessionId)}/export.csv`,
   mcapUrl: (sessionId: string) => `/api/sessions/${enc(sessionId)}/recording.mcap`,
 };

@@ -273,6 +273,16 @@ export function SessionReviewPage() {
           {s && <SessionStateBadge state={s.state} testId="review-state" />}
           <span className="spacer" />
           <a
+            className="btn btn-primary"
+            href={noRecording ? undefined : recordings.reportUrl(id)}
+            download
+            aria-disabled={noRecording ? true : undefined}
+            data-testid="btn-export-pdf"
+            title="The session's report for the patient's file, with a signature line"
+          >
+            Report (PDF)
+          </a>
+          <a
             className="btn"
             href={noRecording ? undefined : recordings.csvUrl(id)}
             download
