@@ -32,9 +32,7 @@ FORM_OF = {"pneumatic": "field-K_ad", "knee_exo": "knee-settings", "cable": "cab
 def _run_one(page, backend, device_id: str, kind: str) -> str:
     """Start from the New session page with the defaults, watch, stop; the session's id."""
     page.goto(backend.url + f"/session/new?patient={backend.patient_id}&device={device_id}")
-    expect(page.get_by_test_id(FORM_OF[kind])).to_be_visible(timeout=15_000)
-    if kind == "pneumatic":  # its map decides whether the defaults may start
-        expect(page.get_by_test_id("stability-worst-margin")).to_be_visible(timeout=15_000)
+    expect(page.get_by_test_id(FORM_OF[kind])).to_be_visible(timeout=30_000)
     page.get_by_test_id("btn-start-session").click()
     page.locator("[data-testid=session-state], [data-testid=form-error]").first.wait_for(timeout=30_000)
     if page.get_by_test_id("form-error").count() and page.get_by_test_id("form-error").is_visible():

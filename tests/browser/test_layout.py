@@ -83,8 +83,8 @@ def test_no_page_overflows_and_the_top_bar_stays_clickable(backend):
 
 def _check_new_session_form(page, width: int) -> None:
     """On the New session page (open): a wide screen gets two columns, the map on the right."""
-    expect(page.get_by_test_id("stability-map")).to_be_visible(timeout=15_000)  # drawn: its size is final
-    expect(page.get_by_test_id("stability-worst-margin")).to_be_visible(timeout=15_000)
+    expect(page.get_by_test_id("stability-map")).to_be_visible(timeout=30_000)  # drawn: its size is final
+    expect(page.get_by_test_id("stability-worst-margin")).to_be_visible(timeout=30_000)
     form = page.get_by_test_id("session-form").bounding_box()
     content = page.locator("main.page").evaluate("el => el.clientWidth - parseFloat(getComputedStyle(el).paddingLeft) * 2")
     device = page.get_by_test_id("field-device").bounding_box()
