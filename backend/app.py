@@ -41,6 +41,7 @@ from backend.device.service import DeviceRegistry
 from backend.device.views import router as device_router
 from backend.emg.views import compare_router as emg_compare_router
 from backend.emg.views import router as emg_router
+from backend.emg.reference_views import router as emg_reference_router
 from backend.session.admittance import InnerPdGains
 from backend.session.service import SessionManager, mark_orphaned_sessions
 from backend.session.views import router as session_router
@@ -140,6 +141,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.include_router(router)
     app.include_router(identification_router)
     app.include_router(calibration_router)
+    app.include_router(emg_reference_router)
     app.include_router(clinical_router)
     app.include_router(progress_router)
     app.include_router(viewer3d_router)

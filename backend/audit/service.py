@@ -31,6 +31,8 @@ ACTIONS = (
     "patient.identification.read",
     "patient.calibration.create",
     "patient.calibration.read",
+    "patient.emg_reference.create",
+    "patient.emg_reference.read",
     "session.start",
     "session.stop",
     "session.estop",

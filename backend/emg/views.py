@@ -11,6 +11,21 @@
     Table 3's comparison of two sessions of one patient: per channel the
     unassisted and assisted figures and the reduction in percent.
 
+%MVC. When the patient has a reference contraction recorded before the
+session started (:func:`backend.emg.reference_service.reference_for_session`),
+every answer says ``"normalisation": "mvc"`` and carries the ``reference``
+(id, date, ``mvc_V`` and ``mvc_rms_V`` per muscle); the summary's channels
+gain ``rms_pct_mvc``, ``peak_envelope_pct_mvc`` and ``mean_envelope_pct_mvc``
+(:func:`backend.emg.mvc.percent_fields`), the series' channels
+``envelope_pct_mvc`` (the envelope over ``mvc_V``), and the comparison's rows
+``unassisted_*_pct_mvc`` / ``assisted_*_pct_mvc``, each session over its own
+reference, with the reductions then taken of the %MVC figures
+(``reduction_basis: "pct_mvc"``: with one reference for both they equal the
+volts' reductions; with two, only they compare like with like). Without a
+reference: ``"normalisation": "none"``, volts only, ``reference`` null; a
+comparison with a reference for one session only stays in volts and says so
+in ``notice``.
+
 Access is the review's (:func:`backend.session.service.visible_session_record`:
 anyone who may see the patient); the summary and the comparison are audited
 as ``session.review`` (one entry per session), the series calls a chart makes
@@ -22,9 +37,8 @@ process, which relays the live streams. The pipeline is
 :func:`backend.emg.pipeline.process` with zero-phase filters (offline: no
 lag), per contiguous stretch of the recording; a stretch after a gap in the
 block sequence starts its filters afresh, and the first ``SETTLE_S`` of
-every stretch (filter start-up) is left out of the summary. There is no
-reference contraction in a session, so the figures are in volts, not
-normalised.
+every stretch (filter start-up) is left out of the summary. The figures are
+in volts; %MVC (above) is computed from them and the patient's reference.
 """
 
 from __future__ import annotations
@@ -169,15 +183,30 @@ def _session_summary(data: dict):
     return session_summary(joined, names=data["channels"], skip_s=0.0)
 
 
-def summary_job(path: str) -> dict:
-    """``GET .../emg/summary`` in a compute worker."""
+def _normalised_channels(channels: list[dict], reference: dict | None) -> list[dict]:
+    """The summary's channel dicts with their %MVC figures (unchanged without a reference)."""
+    from backend.emg.mvc import percent_fields
+
+    if reference is None:
+        return channels
+    return [{**c, **percent_fields(c["name"], rms_V=c["rms"], peak_envelope_V=c["peak_envelope"],
+                                   mean_envelope_V=c["mean_envelope"], reference=reference)} for c in channels]
+
+
+def _normalisation(reference: dict | None) -> dict:
+    return {"normalisation": "mvc" if reference is not None else "none", "reference": reference}
+
+
+def summary_job(path: str, reference: dict | None = None) -> dict:
+    """``GET .../emg/summary`` in a compute worker (``reference``: the patient's MVC levels, for %MVC)."""
     data = _emg(path)
-    s = _session_summary(data)
-    return {**s.as_dict(), "unit": "V", "fs_hz": data["fs_hz"], "gaps": data["gaps"], "settle_s": SETTLE_S}
+    s = _session_summary(data).as_dict()
+    s["channels"] = _normalised_channels(s["channels"], reference)
+    return {**s, "unit": "V", "fs_hz": data["fs_hz"], "gaps": data["gaps"], "settle_s": SETTLE_S, **_normalisation(reference)}
 
 
-def series_job(path: str, t0: float | None, t1: float | None, max_points: int) -> dict:
-    """``GET .../emg/series`` in a compute worker."""
+def series_job(path: str, t0: float | None, t1: float | None, max_points: int, reference: dict | None = None) -> dict:
+    """``GET .../emg/series`` in a compute worker (``reference``: the patient's MVC levels, for %MVC)."""
     data = _emg(path)
     names = data["channels"]
     n_ch = len(names)
@@ -211,23 +240,32 @@ def series_job(path: str, t0: float | None, t1: float | None, max_points: int) -
             eb = np.add.reduceat(env, edges, axis=1) / counts
     else:
         tb, rmin, rmax, eb = t, raw, raw, env
+    channels = {
+        name: {"raw_min": _json_floats(rmin[i]), "raw_max": _json_floats(rmax[i]), "envelope": _json_floats(eb[i])}
+        for i, name in enumerate(names)
+    }
+    if reference is not None:
+        for i, name in enumerate(names):
+            mvc = (reference.get("mvc_V") or {}).get(name)
+            channels[name]["mvc_V"] = mvc
+            channels[name]["envelope_pct_mvc"] = _json_floats(100.0 * eb[i] / mvc) if mvc else None
     return {
         "t_s": _json_floats(tb),
         "n_samples": int(n),
         "decimated": bool(decimated),
         "unit": "V",
         "gaps": data["gaps"],
-        "channels": {
-            name: {"raw_min": _json_floats(rmin[i]), "raw_max": _json_floats(rmax[i]), "envelope": _json_floats(eb[i])}
-            for i, name in enumerate(names)
-        },
+        "channels": channels,
+        **_normalisation(reference),
     }
 
 
-def compare_job(assisted_path: str, unassisted_path: str) -> dict:
-    """``GET /api/emg/compare`` in a compute worker."""
+def compare_job(assisted_path: str, unassisted_path: str, assisted_reference: dict | None = None,
+                unassisted_reference: dict | None = None) -> dict:
+    """``GET /api/emg/compare`` in a compute worker (each session with its own reference, if any)."""
+    from backend.emg.mvc import percent_fields
     from backend.emg.pipeline import EmgInputError
-    from backend.emg.summary import compare_sessions
+    from backend.emg.summary import ChannelComparison, compare_sessions
 
     a = _session_summary(_emg(assisted_path))
     u = _session_summary(_emg(unassisted_path))
@@ -235,7 +273,32 @@ def compare_job(assisted_path: str, unassisted_path: str) -> dict:
         rows = compare_sessions(u, a)
     except EmgInputError as exc:
         raise _JobError(422, str(exc)) from None
-    return {"unit": "V", "channels": [r.as_row() for r in rows], "duration_s": {"assisted": a.duration_s, "unassisted": u.duration_s}}
+    out_rows = [r.as_row() for r in rows]
+    normalised = assisted_reference is not None and unassisted_reference is not None
+    notice = None
+    if normalised:
+        for row, r in zip(out_rows, rows):
+            for role, summary, reference in (("unassisted", r.unassisted, unassisted_reference),
+                                             ("assisted", r.assisted, assisted_reference)):
+                pct = percent_fields(r.name, rms_V=summary.rms, peak_envelope_V=summary.peak_envelope,
+                                     mean_envelope_V=summary.mean_envelope, reference=reference)
+                row.update({f"{role}_{k}": v for k, v in pct.items()})
+            for q in ("rms", "peak_envelope", "mean_envelope"):
+                u_pct, a_pct = row[f"unassisted_{q}_pct_mvc"], row[f"assisted_{q}_pct_mvc"]
+                if u_pct is not None and a_pct is not None:
+                    row[f"{q}_reduction_pct"] = ChannelComparison._reduction(u_pct, a_pct)
+    elif assisted_reference is not None or unassisted_reference is not None:
+        which = "assisted" if assisted_reference is not None else "unassisted"
+        notice = f"only the {which} session has a reference contraction before it: both are compared in volts"
+    return {
+        "unit": "V",
+        "channels": out_rows,
+        "duration_s": {"assisted": a.duration_s, "unassisted": u.duration_s},
+        "normalisation": "mvc" if normalised else "none",
+        "reduction_basis": "pct_mvc" if normalised else "V",
+        "references": {"assisted": assisted_reference, "unassisted": unassisted_reference},
+        "notice": notice,
+    }
 
 
 def _json_floats(values) -> list[float | None]:
@@ -267,11 +330,18 @@ def _knee_row(db: DbSession, user: User, session_id: str) -> SessionRecord:
     return row
 
 
+def _reference(db: DbSession, row: SessionRecord) -> dict | None:
+    """The patient's reference contraction for this session, or None."""
+    from backend.emg.reference_service import reference_for_session
+
+    return reference_for_session(db, patient_id=row.patient_id, started_at=row.started_at, session_id=row.id)
+
+
 @router.get("/{session_id}/emg/summary", responses={404: {}, 409: {}})
 async def emg_summary(session_id: str, request: Request, db: DbSession = Depends(get_db), user: User = Depends(anyone)) -> dict:
-    """Peak and mean envelope, RMS and extremes per EMG channel [V] of a knee session."""
+    """Peak and mean envelope, RMS and extremes per EMG channel [V] of a knee session (and %MVC with a reference)."""
     row = _knee_row(db, user, session_id)
-    out = await _run(request, summary_job, row.recording_path)
+    out = await _run(request, summary_job, row.recording_path, _reference(db, row))
     record(db, action="session.review", actor=user, target_type="session", target_id=session_id, patient_id=row.patient_id, ip=client_ip(request))
     return out
 
@@ -286,9 +356,9 @@ async def emg_series(
     db: DbSession = Depends(get_db),
     user: User = Depends(anyone),
 ) -> dict:
-    """Raw EMG (min/max per bucket) and envelope (mean per bucket) per channel over ``[t0, t1]`` s."""
+    """Raw EMG (min/max per bucket) and envelope (mean per bucket, and in %MVC with a reference) per channel over ``[t0, t1]`` s."""
     row = _knee_row(db, user, session_id)
-    return await _run(request, series_job, row.recording_path, t0, t1, max_points)
+    return await _run(request, series_job, row.recording_path, t0, t1, max_points, _reference(db, row))
 
 
 @compare_router.get("/compare", responses={404: {}, 409: {}, 422: {}})
@@ -306,7 +376,7 @@ async def emg_compare(
     u = _knee_row(db, user, unassisted)
     if a.patient_id != u.patient_id:
         raise HTTPException(422, "the two sessions are of different patients")
-    out = await _run(request, compare_job, a.recording_path, u.recording_path)
+    out = await _run(request, compare_job, a.recording_path, u.recording_path, _reference(db, a), _reference(db, u))
     for row in (a, u):
         record(db, action="session.review", actor=user, target_type="session", target_id=row.id, patient_id=row.patient_id, ip=client_ip(request))
     out["assisted"] = {"id": a.id, "mode": a.mode, "started_at": a.started_at.isoformat()}

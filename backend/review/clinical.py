@@ -58,8 +58,14 @@ Choices, in one place
   Reference times are the law's: the knee's ``t = (seq - seq0) T``, the cable
   controller's ``t = k T`` with ``k`` = command number - 1.
 * **EMG** per muscle in volts (RMS of the filtered signal, peak and mean of
-  the envelope, :mod:`backend.emg.views`): there is no MVC reference yet, so
-  ``emg_normalisation`` is ``"none"`` (null where the kind records no EMG).
+  the envelope, :mod:`backend.emg.views`), and in %MVC beside them when the
+  caller passes the patient's reference contraction (the newest finished
+  before the session started, :func:`backend.emg.reference_service.reference_for_session`):
+  ``rms_pct_mvc`` is the RMS over the reference's RMS, the envelope figures
+  over its mean envelope (:func:`backend.emg.mvc.percent_fields`), the
+  reference itself under ``emg.reference`` and ``emg_normalisation`` is
+  ``"mvc"``. Without one, ``emg_normalisation`` is ``"none"`` (volts only;
+  null where the kind records no EMG).
 * **Safety** counts are the reader's over the whole file (lost, repeated or
   reordered, undecodable frames, commands without their state frame, a
   truncated file), the frames with a non-finite value, the frames of the
@@ -84,15 +90,19 @@ from hardware.protocol.frames import StateFlags
 __all__ = [
     "SUMMARY_VERSION",
     "EMG_NORMALISATION",
+    "EMG_NORMALISATION_MVC",
     "HEADLINE_KEYS",
     "clinical_summary",
     "span_of_planned_pct",
 ]
 
 #: Bumped when the summary's content changes: stored summaries of another version are recomputed.
-SUMMARY_VERSION = 2
-#: How EMG amplitudes are scaled: not at all (volts) until a session records an MVC reference.
+#: 3: EMG in %MVC beside volts when the patient has a reference contraction.
+SUMMARY_VERSION = 3
+#: How EMG amplitudes are scaled without a reference contraction: not at all (volts).
 EMG_NORMALISATION = "none"
+#: ... and with one: as a percentage of the patient's MVC.
+EMG_NORMALISATION_MVC = "mvc"
 
 _EMG_MUSCLES = ("rectus_femoris", "vastus_medialis", "vastus_lateralis")
 
@@ -112,6 +122,7 @@ HEADLINE_KEYS: dict[str, tuple[str, ...]] = {
         "assistance_share_pct",
         "knee_tracking_error_rms_deg", "carriage_tracking_error_rms_mm",
         *(f"emg_{m}_rms_V" for m in _EMG_MUSCLES),
+        *(f"emg_{m}_rms_pct_mvc" for m in _EMG_MUSCLES),
         "lost_frames", "fault_events", "estop_events",
     ),
     "cable": (
@@ -501,25 +512,50 @@ def _cable(w: _Window, meta: dict, mode: str, notes: list[str], period_s: float 
 _BY_KIND = {"pneumatic": _pneumatic, "knee_exo": _knee, "cable": _cable}
 
 
-def _emg_section(emg: dict | None, unavailable: str | None, notes: list[str]) -> dict | None:
+def _emg_section(emg: dict | None, unavailable: str | None, notes: list[str], reference: dict | None) -> dict | None:
+    from backend.emg.mvc import percent_fields
+
     if emg is None:
         if unavailable:
             notes.append(f"EMG: {unavailable}")
         return None
     channels = {}
     for c in emg.get("channels", []):
-        channels[c["name"]] = {
+        figures = {
             "rms_V": _num(c.get("rms")),
             "peak_envelope_V": _num(c.get("peak_envelope")),
             "mean_envelope_V": _num(c.get("mean_envelope")),
         }
-    return {
+        if reference is not None:
+            if c["name"] not in (reference.get("mvc_V") or {}):
+                notes.append(f"EMG: the reference contraction has no {c['name']}: it stays in volts")
+            pct = percent_fields(c["name"], rms_V=figures["rms_V"], peak_envelope_V=figures["peak_envelope_V"],
+                                 mean_envelope_V=figures["mean_envelope_V"], reference=reference)
+            figures.update({k: _num(v) for k, v in pct.items()})
+        channels[c["name"]] = figures
+    section = {
         "unit": "V",
         "channels": channels,
         "fs_hz": _num(emg.get("fs_hz")),
         "gaps": emg.get("gaps"),
         "settle_s": _num(emg.get("settle_s")),
     }
+    if reference is not None:
+        section["reference"] = {
+            "id": reference.get("id"),
+            "recorded_at": reference.get("recorded_at"),
+            "session_id": reference.get("session_id"),
+            "window_s": _num(reference.get("window_s")),
+            "mvc_V": {k: _num(v) for k, v in (reference.get("mvc_V") or {}).items()},
+            "mvc_rms_V": {k: _num(v) for k, v in (reference.get("mvc_rms_V") or {}).items()},
+        }
+    return section
+
+
+def _normalisation(emg_section: dict | None, kind: str) -> str | None:
+    if emg_section is not None and "reference" in emg_section:
+        return EMG_NORMALISATION_MVC
+    return EMG_NORMALISATION if emg_section is not None or kind == "knee_exo" else None
 
 
 def clinical_summary(
@@ -530,6 +566,7 @@ def clinical_summary(
     emg_unavailable: str | None = None,
     innate_fit: dict | None = None,
     live_stats: dict | None = None,
+    emg_reference: dict | None = None,
 ) -> dict:
     """The clinical summary of one session, JSON-ready.
 
@@ -550,6 +587,11 @@ def clinical_summary(
     live_stats : dict, optional
         The session row's ``stats`` (the loop's counters: ``rejected``,
         ``missed_deadlines``).
+    emg_reference : dict, optional
+        The patient's reference contraction for this session
+        (:func:`backend.emg.reference_service.as_reference`: ``id``,
+        ``recorded_at``, ``session_id``, ``window_s``, ``mvc_V`` and
+        ``mvc_rms_V`` per muscle), None without one.
 
     Returns
     -------
@@ -587,7 +629,7 @@ def clinical_summary(
         except KeyError as exc:  # a recording of another channel layout: the common figures still stand
             notes.append(f"no clinical metrics: the recording has no channel {exc.args[0]!r}")
 
-    emg_section = _emg_section(emg, emg_unavailable, notes)
+    emg_section = _emg_section(emg, emg_unavailable, notes, emg_reference)
     events = dict(Counter(str(e.get("kind")) for e in recording.events()))
     arrays = recording.arrays()["state"]
     values = np.stack([arrays[name] for name in recording.state_channels], axis=1) if recording.state_channels else None
@@ -622,6 +664,7 @@ def clinical_summary(
         channels = (emg_section or {}).get("channels", {})
         for m in _EMG_MUSCLES:
             headline[f"emg_{m}_rms_V"] = channels.get(m, {}).get("rms_V")
+            headline[f"emg_{m}_rms_pct_mvc"] = channels.get(m, {}).get("rms_pct_mvc")
     keys = HEADLINE_KEYS.get(kind, tuple(headline))
     headline = {k: headline.get(k) for k in keys}
     return {
@@ -643,7 +686,7 @@ def clinical_summary(
         "shares": body["shares"],
         "tracking": body["tracking"],
         "emg": emg_section,
-        "emg_normalisation": EMG_NORMALISATION if emg_section is not None or kind == "knee_exo" else None,
+        "emg_normalisation": _normalisation(emg_section, kind),
         "events": events,
         "safety": safety,
         "headline": headline,

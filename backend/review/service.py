@@ -41,8 +41,13 @@ ENDED_STATES = ("stopped", "estopped", "faulted")
 SUMMARY_TIMEOUT_S = 300.0
 
 
-def clinical_job(path: str, mode: str | None, live_stats: dict | None, innate_fit: dict | None) -> dict:
+def clinical_job(path: str, mode: str | None, live_stats: dict | None, innate_fit: dict | None,
+                 emg_reference: dict | None = None) -> dict:
     """The clinical summary of the recording at ``path``, in a compute worker.
+
+    ``emg_reference``: the patient's reference contraction for the session
+    (:func:`backend.emg.reference_service.reference_for_session`), whose MVC
+    levels put the EMG in %MVC beside volts.
 
     Raises
     ------
@@ -70,7 +75,7 @@ def clinical_job(path: str, mode: str | None, live_stats: dict | None, innate_fi
             emg_unavailable = str(exc.args[-1]) if exc.args else type(exc).__name__
     try:
         return clinical_summary(recording, mode=mode, emg=emg, emg_unavailable=emg_unavailable, innate_fit=innate_fit,
-                                live_stats=live_stats)
+                                live_stats=live_stats, emg_reference=emg_reference)
     except RecordingError as exc:
         raise JobError(409, f"the recording cannot be read: {exc}") from None
 
@@ -84,7 +89,12 @@ def job_args(db: DbSession, row: SessionRecord) -> tuple:
 
         calibration = db.get(CableCalibration, calibration_id)
         innate_fit = calibration.fit if calibration is not None else None
-    return (row.recording_path or "", row.mode, row.stats, innate_fit)
+    emg_reference = None
+    if row.device_kind == "knee_exo":
+        from backend.emg.reference_service import reference_for_session
+
+        emg_reference = reference_for_session(db, patient_id=row.patient_id, started_at=row.started_at, session_id=row.id)
+    return (row.recording_path or "", row.mode, row.stats, innate_fit, emg_reference)
 
 
 def stored_summary(row: SessionRecord) -> dict | None:

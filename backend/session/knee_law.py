@@ -5,6 +5,10 @@ loop: reads the device's state frame (knee angle and rate first), commands the
 carriage position ``x_m`` with the gains in use, and ends the session when the
 knee leaves the patient's range of motion or the SEA torque exceeds the
 patient's joint-torque limit (the device's safe state is its zero-force mode).
+
+An active-assisted session's assistance changes live (:meth:`KneeExoLaw.set_gains`):
+the backend checks the new scale or comfort bound against eq. 36
+(:func:`backend.assist.live.check_live_assist`) and sends the scaled rules.
 """
 
 from __future__ import annotations
@@ -13,14 +17,14 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from backend.assist.admittance import OneDofParams
+from backend.assist.admittance import OneDofParams, alpha_max, beta_max
 from backend.assist.controller import KneeExoController, PassiveTrajectory, knee_design_params
 from backend.assist.fuzzy import TskSchedule
 from backend.session.law import LawFault
 from hardware.plants.knee_exo import TABLE1, KneeExoParams
 from hardware.protocol.schemas import STATE_SCHEMAS
 
-__all__ = ["KneeExoLawSpec", "KneeExoLaw", "knee_law_spec", "ROM_MARGIN_RAD"]
+__all__ = ["KneeExoLawSpec", "KneeExoLaw", "knee_law_spec", "knee_params_from_info", "ROM_MARGIN_RAD"]
 
 #: The knee may overshoot the patient's range of motion by this much before the
 #: session faults (sensor noise and the swing's small overshoots; about 3 deg).
@@ -125,8 +129,39 @@ class KneeExoLaw:
         lo, hi = spec.rom_rad
         self._rom = (lo - ROM_MARGIN_RAD, hi + ROM_MARGIN_RAD)
 
-    def set_gains(self, gains: Mapping[str, float]) -> None:
-        raise LawFault("the knee exoskeleton's gains come from its design; start a new session to change them")
+    def set_gains(self, gains: Mapping) -> None:
+        """Take a live assistance change (already checked against eq. 36 by the backend).
+
+        ``gains`` is :func:`backend.assist.live.law_gains`'s dict: the scaled
+        rules ``rule_alpha``, ``rule_beta`` (one per band, the bands unchanged)
+        and ``fallback_alpha``, ``fallback_beta``. The Routh-Hurwitz bounds
+        are checked again here (scalar work only: this runs between two
+        periods); a change that breaks them faults the session.
+
+        Raises
+        ------
+        LawFault
+            Not an active-assisted session, or gains that do not fit the schedule
+            or break a stability bound.
+        """
+        c = self.controller
+        if c.mode != "active-assisted" or c.schedule is None:
+            raise LawFault(f"the knee exoskeleton takes live assistance changes in active-assisted mode, not {c.mode}")
+        try:
+            rule_alpha = tuple(float(a) for a in gains["rule_alpha"])
+            rule_beta = tuple(float(b) for b in gains["rule_beta"])
+            fallback = (float(gains["fallback_alpha"]), float(gains["fallback_beta"]))
+            old = c.schedule
+            schedule = TskSchedule(old.edges_rad_s, old.half_widths_rad_s, rule_alpha, rule_beta)
+        except (KeyError, TypeError, ValueError) as exc:
+            raise LawFault(f"live assistance change not usable ({type(exc).__name__}: {exc})") from None
+        p = c.params
+        a_max = alpha_max(p)
+        for a, b in (*zip(rule_alpha, rule_beta), fallback):
+            if not (math.isfinite(a) and math.isfinite(b) and a < a_max and b < float(beta_max(p, a))):
+                raise LawFault(f"live assistance change breaks a stability bound of eq. 36 (alpha = {a:g}, beta = {b:g})")
+        # Taken at the next step: the schedule for a known frequency, the fallback until then.
+        c.schedule, c.fallback_gains = schedule, fallback
 
     def control(self, values: tuple[float, ...], t_s: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
         phi = values[_I_ANGLE]
@@ -161,6 +196,18 @@ class KneeExoLaw:
         return (x_m, c.alpha, c.beta), row
 
 
+def knee_params_from_info(device_info: dict) -> OneDofParams:
+    """The 1-DOF design model of a device's knee (its plant's linearisation; Table 1 if it names none).
+
+    Examples
+    --------
+    >>> round(knee_params_from_info({}).K_s_N_m_per_rad, 2)
+    21.5
+    """
+    plant_values = (device_info.get("parameters") or {}).get("plant")
+    return knee_design_params(KneeExoParams(**plant_values) if plant_values else TABLE1)
+
+
 def knee_law_spec(*, mode: str, settings, device_info: dict, patient_limits: dict) -> tuple[KneeExoLawSpec, dict]:
     """The knee law for a session: the design (active-assisted) and every check, now.
 
@@ -187,10 +234,9 @@ def knee_law_spec(*, mode: str, settings, device_info: dict, patient_limits: dic
         a passive trajectory that leaves the patient's range of motion.
     """
     from backend.assist.design import design  # scipy: the compute worker needs it, the loop's process not
+    from backend.assist.feasible_set import scaled_gains, scaled_schedule
 
-    plant_values = device_info.get("parameters", {}).get("plant")
-    plant = KneeExoParams(**plant_values) if plant_values else TABLE1
-    params = knee_design_params(plant)
+    params = knee_params_from_info(device_info)
     hard = device_info.get("hard_limits", {})
     knee_lo, knee_hi = (math.radians(v) for v in patient_limits["rom_deg"]["knee"])
     dev_lo, dev_hi = hard.get("knee_angle_rad", (-math.inf, math.inf))
@@ -202,9 +248,14 @@ def knee_law_spec(*, mode: str, settings, device_info: dict, patient_limits: dic
     fallback = (1.0, 0.0)
     if mode == "active-assisted":
         result = design(params, settings.w_f_rad_s, settings.delta)
-        schedule, fallback = result.schedule, (result.ofac.alpha, result.ofac.beta)
+        # The designed assistance scaled about the unassisted point (1: as designed);
+        # the controller below checks the scaled rules like any others.
+        scale = settings.assist_scale
+        schedule = scaled_schedule(result.schedule, scale)
+        fallback = scaled_gains(result.ofac.alpha, result.ofac.beta, scale)
         full = result.as_dict()
-        summary = {k: full[k] for k in ("bands", "ofac", "assistance_ratio", "worst_pointwise_assistance", "worst_phase_ratio")}
+        summary = {k: full[k] for k in ("bands", "ofac", "assistance_ratio", "worst_pointwise_assistance", "worst_phase_ratio",
+                                        "membership", "params", "delta", "w_f_rad_s")}
     elif mode == "active-resistive":
         fallback = (settings.alpha, settings.beta_s)
         summary = {"resistive": {"alpha": settings.alpha, "beta": settings.beta_s}}

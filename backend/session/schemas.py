@@ -4,9 +4,9 @@ and negative gains never reach a controller (pydantic answers 422)."""
 from __future__ import annotations
 
 from datetime import datetime
-from typing import Literal
+from typing import Annotated, Any, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, model_validator
 
 from backend.ids import BodyId
 
@@ -15,6 +15,8 @@ __all__ = [
     "PneumaticGains",
     "TrajectorySpec",
     "KneeAssistSettings",
+    "KneeAssistChange",
+    "GainsChange",
     "CableSettings",
     "SessionCreate",
     "SessionRead",
@@ -23,9 +25,10 @@ __all__ = [
 ]
 
 Mode = Literal["passive", "active-assisted", "active-resistive"]
-# What a session can be: a mode a client asks for, or the cable robot's calibration
-# manoeuvre (started by POST /api/patients/{id}/cable-calibrations, never by POST /api/sessions).
-SessionMode = Literal["passive", "active-assisted", "active-resistive", "calibration"]
+# What a session can be: a mode a client asks for, the cable robot's calibration
+# manoeuvre (started by POST /api/patients/{id}/cable-calibrations, never by POST /api/sessions),
+# or the knee exoskeleton's EMG reference trial (POST /api/patients/{id}/emg-references).
+SessionMode = Literal["passive", "active-assisted", "active-resistive", "calibration", "emg-reference"]
 
 
 class PneumaticGains(BaseModel):
@@ -59,17 +62,57 @@ class KneeAssistSettings(BaseModel):
     patient over ``[0, w_f]`` with comfort bound ``delta``. Active-resistive:
     the fixed gains ``alpha <= 1``, ``beta <= 0`` (checked against the stability
     bounds). Passive: the knee follows ``mean + A sin(w t)``.
+
+    ``assist_scale`` scales the designed assistance about the unassisted
+    point (1: the design, 0: none); it and ``delta`` are what a running
+    active-assisted session may change (:class:`KneeAssistChange`).
     """
 
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
     w_f_rad_s: float = Field(default=10.0, gt=0, le=40.0)
     delta: float = Field(default=0.3, gt=0, lt=1.0)
+    assist_scale: float = Field(default=1.0, ge=0, le=2.0)
     alpha: float = Field(default=0.9, ge=-5.0, le=5.0)
     beta_s: float = Field(default=-0.01, ge=-1.0, le=1.0)
     frequency_rad_s: float = Field(default=1.0, ge=0, le=10.0)
     amplitude_rad: float = Field(default=0.3, ge=0, le=1.2)
     mean_rad: float = Field(default=0.35, ge=0, le=1.5)
+
+
+class KneeAssistChange(BaseModel):
+    """A live change of a knee session's assistance (``PATCH /api/sessions/{id}/gains``).
+
+    Either or both: ``assist_scale`` (the designed assistance scaled about the
+    unassisted point) and ``delta`` (the comfort bound the schedule is designed
+    again for). What is left out keeps its value. Checked against eq. 36 per
+    band before the law takes it.
+    """
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+    assist_scale: float | None = Field(default=None, ge=0, le=2.0)
+    # The design's own range: its phase sector is convex below 0.5.
+    delta: float | None = Field(default=None, gt=0, lt=0.5)
+
+    @model_validator(mode="after")
+    def _something(self) -> "KneeAssistChange":
+        if self.assist_scale is None and self.delta is None:
+            raise ValueError("give assist_scale, delta or both")
+        return self
+
+
+def _gains_kind(body: Any) -> str:
+    # By the keys sent: the rig's gains name K_ad/C_ad/M_ad, a knee change its own two.
+    keys = body.keys() if isinstance(body, dict) else vars(body) if isinstance(body, BaseModel) else ()
+    return "knee" if set(keys) & {"assist_scale", "delta"} else "rig"
+
+
+#: The body of a live gain change: the pneumatic rig's admittance gains or a knee assistance change.
+GainsChange = Annotated[
+    Union[Annotated[PneumaticGains, Tag("rig")], Annotated[KneeAssistChange, Tag("knee")]],
+    Discriminator(_gains_kind),
+]
 
 
 class CableSettings(BaseModel):

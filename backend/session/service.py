@@ -31,6 +31,7 @@ from backend.session.cable_law import cable_law_spec
 from backend.session.schemas import (
     CableSettings,
     DeviceFlags,
+    KneeAssistChange,
     PneumaticGains,
     RecordingInfo,
     SessionCreate,
@@ -280,6 +281,39 @@ class SessionManager:
         return self._launch(spec, record=record, info=info, kind=CALIBRATED_KIND, law=law, settings=settings,
                             therapist_id=therapist_id)
 
+    def create_emg_reference(self, *, patient_id: int, device_id: str, therapist_id: int, patient_limits: dict,
+                             hold_rad: float, before_motion=None) -> Session:
+        """Start a knee exoskeleton's EMG reference trial as a session of its own (mode ``emg-reference``).
+
+        The exoskeleton holds the knee at ``hold_rad`` with the passive mode's
+        law (:func:`backend.session.kinds.emg_reference.build`) while the
+        patient pushes into extension as hard as they can; the patient's limits
+        apply as in any knee session (access checked by the caller). It runs
+        until the caller stops it. ``before_motion(info) -> dict``, if given,
+        runs once every check has passed and before the first command; its
+        answer is kept with the session's metadata (``contraction``).
+
+        Raises
+        ------
+        SessionError
+            404 unknown device, 409 offline, e-stopped, busy or not a knee
+            exoskeleton, 422 limits the hold does not fit, 503 no compute.
+        """
+        from backend.session.kinds import emg_reference
+
+        record, info = self._device(device_id)
+        kind = KINDS[emg_reference.KIND]
+        if info.get("kind") != kind.name:
+            raise SessionError(409, f"device {device_id!r} is a {info.get('kind')!r} device, not {kind.label}")
+        if record.busy_session_id is not None:  # checked again when claimed; first so no hint goes to a busy device
+            raise SessionError(409, f"device {device_id!r} is busy with session {record.busy_session_id}")
+        spec, law, settings = emg_reference.build(self._kind_context, patient_id=patient_id, device_id=device_id,
+                                                  info=info, patient_limits=patient_limits, hold_rad=hold_rad)
+        if before_motion is not None:  # e.g. ask the (simulated) patient to contract; kept in the recording
+            settings["contraction"] = before_motion(info)
+        return self._launch(spec, record=record, info=info, kind=kind.name, law=law, settings=settings,
+                            therapist_id=therapist_id)
+
     def _device(self, device_id: str):
         """The device's record and fresh info, or the SessionError that says why not."""
         record = self._devices.get(device_id)
@@ -425,13 +459,14 @@ class SessionManager:
         with self._lock:
             return sorted(self._sessions.values(), key=lambda s: s.started_at, reverse=True)
 
-    def change_gains(self, *, session_id: str, gains: PneumaticGains) -> Session:
+    def change_gains(self, *, session_id: str, gains: PneumaticGains | KneeAssistChange) -> Session:
         """Change a running session's gains, checked like those it started with.
 
         Raises
         ------
         SessionError
-            404 unknown or not live, 409 not running, 422 outside the robust region.
+            404 unknown or not live, 409 not running, 422 a change the kind does
+            not take or outside its region (the rig's robust region, the knee's eq. 36).
         """
         session = self.get(session_id=session_id)
         kind = KINDS[session.device_kind]
@@ -439,12 +474,19 @@ class SessionManager:
             raise SessionError(422, f"{kind.label} takes no live gain change")
         if session.runner.state.value != "running":
             raise SessionError(409, f"session is {session.runner.state.value}, not running")
-        session.runner.change_gains(kind.check_live_gains(self._kind_context, session, gains))
-        session.spec = session.spec.model_copy(update={kind.settings_field: gains})
+        # A partial change (e.g. one setting of several) becomes the kind's full settings first.
+        current = getattr(session.spec, kind.settings_field)
+        settings = kind.apply_live_change(current, gains) if kind.apply_live_change else gains
+        if not isinstance(settings, kind.settings_model):
+            raise SessionError(422, f"{kind.label} takes {kind.settings_noun} as its live change")
+        session.runner.change_gains(kind.check_live_gains(self._kind_context, session, settings))
+        session.spec = session.spec.model_copy(update={kind.settings_field: settings})
         with self._db.session() as db:
             row = db.get(SessionRecord, session.id)
             if row is not None:
-                row.gains = kind.stored({kind.settings_field: gains.model_dump()})
+                # What the kind keeps of its settings, over what the row held (e.g. the knee's design).
+                column = kind.stored({kind.settings_field: settings.model_dump()})
+                row.gains = {**row.gains, **column} if isinstance(row.gains, dict) else column
                 db.commit()
         return session
 

@@ -11,6 +11,7 @@ import asyncio
 import json
 
 from fastapi import APIRouter, Depends, HTTPException, Request, WebSocket, WebSocketDisconnect
+from fastapi.responses import JSONResponse
 from sqlalchemy import select
 from sqlalchemy.orm import Session as DbSession
 from starlette.concurrency import run_in_threadpool
@@ -21,7 +22,7 @@ from backend.identification.service import latest_leg
 from backend.patient.models import PatientAssignment
 from backend.patient.service import PatientNotFound, visible_patient
 from backend.session.models import SessionRecord
-from backend.session.schemas import PneumaticGains, SessionCreate, SessionRead
+from backend.session.schemas import GainsChange, SessionCreate, SessionRead
 from backend.session.service import SessionError, SessionManager, read_record, visible_session_record
 from backend.user.models import ROLES, User
 
@@ -95,13 +96,27 @@ def get_session(session_id: str, request: Request, db: DbSession = Depends(get_d
     return _read(request, _visible_record(db, user, session_id))
 
 
-@router.patch("/{session_id}/gains", response_model=SessionRead, responses={404: {}, 409: {}})
+@router.patch("/{session_id}/gains", response_model=SessionRead, responses={404: {}, 409: {}, 422: {}})
 async def change_gains(
-    session_id: str, gains: PneumaticGains, request: Request, db: DbSession = Depends(get_db), user: User = Depends(carers)
-) -> SessionRead:
-    """Change a running session's admittance gains; refused outside the robust stable region."""
+    session_id: str, gains: GainsChange, request: Request, db: DbSession = Depends(get_db), user: User = Depends(carers)
+):
+    """Change a running session's gains, checked like those it started with.
+
+    The pneumatic rig takes its admittance gains (refused outside the robust
+    stable region); the knee exoskeleton ``assist_scale`` and/or ``delta``
+    (refused outside eq. 36's feasible set of a band). A refusal whose kind
+    knows the nearest feasible setting answers it beside the 422's detail, as
+    ``nearest_feasible``.
+    """
     row = _visible_record(db, user, session_id, treat=True)
-    session = await run_in_threadpool(_call, _manager(request).change_gains, session_id=session_id, gains=gains)
+    try:
+        session = await run_in_threadpool(_manager(request).change_gains, session_id=session_id, gains=gains)
+    except SessionError as exc:
+        nearest = getattr(exc, "nearest", None)
+        if exc.status == 422 and nearest is not None:
+            body = {"detail": [{"loc": [], "msg": exc.message, "type": "value_error"}], "nearest_feasible": nearest}
+            return JSONResponse(body, status_code=422)
+        raise HTTPException(exc.status, exc.message) from exc
     record(db, action="session.gains.update", actor=user, target_type="session", target_id=session_id, patient_id=row.patient_id, ip=client_ip(request))
     return session.read()
 

@@ -15,7 +15,7 @@ import numpy as np
 from hardware.protocol.schemas import COMMAND_SCHEMAS, STATE_SCHEMAS, FrameSchema
 from hardware.sim.cable_robot import CableRobotConfig, CableRobotSimulator
 from hardware.sim.emg import CHANNELS as EMG_CHANNELS
-from hardware.sim.knee_exo import KneeExoSimConfig, KneeExoSimulator, PatientModel
+from hardware.sim.knee_exo import Contraction, KneeExoSimConfig, KneeExoSimulator, PatientModel
 from hardware.sim.patient import VoluntaryForce
 from hardware.sim.pneumatic_rig import PneumaticRigConfig, PneumaticRigSimulator
 
@@ -25,6 +25,9 @@ __all__ = ["Plant", "SimulatedPneumaticRig", "SimulatedKneeExo", "SimulatedCable
 CABLE_PERIOD_S = 0.01
 #: A relax hint the next session has not used by then is dropped (device time, s).
 RELAX_HINT_TTL_S = 30.0
+#: Safe state longer than this between commands is a new session, not a watchdog blip (device time, s):
+#: the knee's contraction hint ends there, whatever is left of it.
+CONTRACTION_SESSION_GAP_S = 1.0
 
 #: Control period of the simulated knee exoskeleton. The paper does not give the
 #: controller's rate (an Arduino Mega drives the stepper). 10 ms (100 Hz) samples
@@ -97,7 +100,17 @@ class SimulatedPneumaticRig:
 
 class SimulatedKneeExo:
     """The SEA knee exoskeleton of seed 000 and its wearer as a :class:`Plant`,
-    with 3-channel EMG (``read_emg``, volts)."""
+    with 3-channel EMG (``read_emg``, volts).
+
+    :meth:`configure` takes the backend's ``{"patient": "contract", "onset_s":
+    s, "hold_s": s}`` (the node's ``config`` queryable) before an EMG reference
+    trial: through the next session the simulated wearer performs that
+    maximal contraction (:class:`hardware.sim.knee_exo.Contraction`), timed
+    from the session's first command, instead of swinging. A real wearer
+    contracts because the therapist asks (a real device declares no
+    ``config``). The hint is spent by that session and expires unused after
+    :data:`RELAX_HINT_TTL_S` of device time, as the cable robot's does.
+    """
 
     kind = "knee_exo"
     state_schema = STATE_SCHEMAS["knee_exo"]
@@ -107,6 +120,9 @@ class SimulatedKneeExo:
         self.sim = KneeExoSimulator(config, patient)
         self.config = config
         self.emg_rate_hz = config.emg.fs_hz if config.emg is not None else 0.0
+        self._commanded = False
+        self._safe_since_s = 0.0
+        self._pending: tuple[Contraction, float] | None = None  # the hint and the device time it expires
 
     def info(self) -> dict:
         c = self.config
@@ -123,12 +139,45 @@ class SimulatedKneeExo:
                 "x_m_m": list(c.x_m_limits_m),
                 "sea_force_N": [-c.max_force_N, c.max_force_N],
             },
+            "config": {"patient": ["contract"]},
         }
+
+    def configure(self, request: dict) -> dict:
+        """Take the hint of a maximal contraction for the next session (see the class).
+
+        Raises
+        ------
+        ValueError
+            Anything but ``{"patient": "contract"}`` with optional ``onset_s``,
+            ``hold_s`` and ``ramp_s`` (finite, >= 0).
+        """
+        if not isinstance(request, dict) or request.get("patient") != "contract" or not set(request) <= {
+                "patient", "onset_s", "hold_s", "ramp_s"}:
+            raise ValueError(f"the knee exoskeleton's config takes {{'patient': 'contract', 'onset_s', 'hold_s'}}, got {request!r}")
+        timing = {k: v for k, v in request.items() if k != "patient"}
+        if any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in timing.values()):
+            raise ValueError(f"contraction times must be numbers, got {timing!r}")
+        contraction = Contraction(**{k: float(v) for k, v in timing.items()})
+        self._pending = (contraction, self.sim.t_s + RELAX_HINT_TTL_S)  # one assignment: safe from Zenoh's thread
+        return {"patient": "contract", "onset_s": contraction.onset_s, "hold_s": contraction.hold_s,
+                "ramp_s": contraction.ramp_s, "applies_to": "next session", "expires_in_s": RELAX_HINT_TTL_S}
 
     def read(self) -> tuple[float, ...]:
         return tuple(self.sim.measure())
 
     def write(self, command: tuple[float, ...] | None) -> None:
+        commanded = command is not None
+        if commanded != self._commanded:
+            self._commanded = commanded
+            if commanded:
+                # A new session (safe for longer than a watchdog blip) ends a contraction left over.
+                if self.sim.t_s - self._safe_since_s > CONTRACTION_SESSION_GAP_S:
+                    self.sim.end_contraction()
+                pending, self._pending = self._pending, None
+                if pending is not None and self.sim.t_s <= pending[1]:
+                    self.sim.start_contraction(pending[0])
+            else:
+                self._safe_since_s = self.sim.t_s
         self.sim.apply(None if command is None else command[0])
 
     def advance(self, duration_s: float) -> None:

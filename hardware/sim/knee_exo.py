@@ -25,6 +25,14 @@ eq. 17 from the motor position ``x_m``. Around it:
   activation is the knee effort ``|tau_h|`` relative to the patient's
   capacity, scaled by the muscle's share (:data:`MUSCLE_SHARES`), plus a
   resting tone; samples at 1 kHz.
+* **Maximal contraction** (:class:`Contraction`, :meth:`KneeExoSimulator.start_contraction`):
+  the reference contraction (MVC) a therapist asks for. The wearer stops
+  swinging, rests, then pushes into extension with all of the capacity
+  ``weakness`` leaves (``-capacity``, smoothly ramped in and out) for the
+  hold, then rests again; the EMG follows as it does for any effort, so the
+  largest share's muscle reaches activation 1 and the others their share of
+  it. A real wearer contracts because the therapist asks; this is the
+  simulator's stand-in for that instruction.
 
 Interface for a device node: ``apply(x_m_command_m or None)``,
 ``advance(duration_s)``, ``measure() -> KneeExoMeasurement`` (a tuple of
@@ -53,7 +61,7 @@ from hardware.plants.knee_exo import (
 )
 from hardware.sim.emg import EmgConfig, EmgGenerator
 
-__all__ = ["KneeExoSimConfig", "PatientModel", "KneeExoMeasurement", "KneeExoSimulator", "MUSCLE_SHARES"]
+__all__ = ["KneeExoSimConfig", "PatientModel", "Contraction", "KneeExoMeasurement", "KneeExoSimulator", "MUSCLE_SHARES"]
 
 #: Share of the knee effort per recorded muscle (RF, VM, VL); the rest is the
 #: vastus intermedius, not recorded. Rectus femoris is biarticular and
@@ -111,6 +119,50 @@ class PatientModel:
     def capacity_N_m(self) -> float:
         """Largest torque the patient can produce."""
         return (1.0 - self.weakness) * self.healthy_max_torque_N_m
+
+
+@dataclass(frozen=True)
+class Contraction:
+    """A maximal voluntary contraction of the knee extensors: rest, push, rest.
+
+    Parameters
+    ----------
+    onset_s : float
+        Rest before the push starts (the exoskeleton settles at its hold angle).
+    hold_s : float
+        Length of the push, ramps included.
+    ramp_s : float
+        Smooth rise to full effort at the start of the push, and fall at its end.
+
+    Examples
+    --------
+    >>> c = Contraction(onset_s=1.0, hold_s=3.0, ramp_s=0.5)
+    >>> [round(c.level(t), 3) for t in (0.5, 1.25, 2.0, 3.75, 4.5)]
+    [0.0, 0.5, 1.0, 0.5, 0.0]
+    """
+
+    onset_s: float = 3.0
+    hold_s: float = 4.0
+    ramp_s: float = 0.5
+
+    def __post_init__(self) -> None:
+        for name in ("onset_s", "hold_s", "ramp_s"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+                raise ValueError(f"contraction {name} must be finite and >= 0, got {value!r}")
+        if 2 * self.ramp_s > self.hold_s:
+            raise ValueError("a contraction's two ramps must fit in its hold")
+
+    def level(self, t_s: float) -> float:
+        """Effort in [0, 1] at ``t_s`` since the contraction was asked for."""
+        u = t_s - self.onset_s
+        if u <= 0 or u >= self.hold_s:
+            return 0.0
+        edge = min(u, self.hold_s - u)
+        if self.ramp_s <= 0 or edge >= self.ramp_s:
+            return 1.0
+        s = edge / self.ramp_s
+        return s * s * (3 - 2 * s)
 
 
 @dataclass(frozen=True)
@@ -218,6 +270,8 @@ class KneeExoSimulator:
         self._emg_acc: list[float] = []
         self._emg_blocks: list[np.ndarray] = []
         self._emg_first = 0
+        self._contraction: Contraction | None = None
+        self._contraction_t0_s = 0.0
 
     # -- state ------------------------------------------------------------------
     @property
@@ -234,6 +288,20 @@ class KneeExoSimulator:
     def set_patient(self, patient: PatientModel) -> None:
         """Change the patient model (e.g. the swing frequency); the swing's phase carries on."""
         self.patient = patient
+
+    def start_contraction(self, contraction: Contraction) -> None:
+        """The wearer performs ``contraction`` from now on (instead of the swing), until :meth:`end_contraction`."""
+        self._contraction = contraction
+        self._contraction_t0_s = self.t_s
+
+    def end_contraction(self) -> None:
+        """Back to the patient model's own behaviour."""
+        self._contraction = None
+
+    @property
+    def contracting(self) -> bool:
+        """True while a contraction was asked for (whatever its phase)."""
+        return self._contraction is not None
 
     # -- plant interface --------------------------------------------------------
     def apply(self, x_m_command_m: float | None) -> None:
@@ -332,6 +400,9 @@ class KneeExoSimulator:
 
     def _muscle_torque(self, phi_h: float, phi_h_d: float) -> float:
         pt = self.patient
+        if self._contraction is not None:
+            # Knee extensors: extension is negative (flexion positive).
+            return -pt.capacity_N_m * self._contraction.level(self.t_s - self._contraction_t0_s)
         if not pt.active:
             return 0.0
         ref, ref_d, ref_dd = self._reference()
@@ -407,7 +478,7 @@ class KneeExoSimulator:
 
     def _activation(self) -> tuple[float, float, float]:
         pt = self.patient
-        if not pt.active:
+        if not pt.active and self._contraction is None:
             return (_TONE, _TONE, _TONE)
         # The quadriceps co-contract through the swing: each channel follows the
         # effort |tau_h| relative to capacity, scaled by the muscle's share.

@@ -101,3 +101,53 @@ def test_a_knee_sessions_stored_design_follows_the_patients_access(client):
     assert r.status_code == 200 and r.json() == {"mode": "active-assisted", **stored}
     assert therapist.get("/api/sessions/p1/assist").status_code == 404
     assert client.get("/api/sessions/k1/assist").status_code == 404  # the viewer is not on the care team
+
+
+def test_the_design_answer_draws_each_bands_feasible_set(client):
+    from backend.assist.feasible_set import inside_band
+
+    r = client.post("/api/assist/design", json={})
+    assert r.status_code == 200, r.text
+    out = r.json()
+    sets = out["feasible_sets"]
+    assert [s["name"] for s in sets] == [b["name"] for b in out["bands"]]
+    for s, band in zip(sets, out["bands"]):
+        assert s["designed"] == {"alpha": band["alpha"], "beta": band["beta"]} and s["unassisted"] == {"alpha": 1.0, "beta": 0.0}
+        assert len(s["boundary"]["alpha"]) == len(s["boundary"]["beta"]) > 90
+        assert inside_band(TABLE2_PARAMS, band["alpha"], band["beta"], tuple(s["constraint_range_rad_s"]), out["delta"])
+        path = s["schedule_path"]
+        assert len(path["w_rad_s"]) == len(path["alpha"]) == len(path["beta"]) > 10
+    # a device's own knee model needs a device this app knows (none here)
+    assert client.post("/api/assist/design", json={"device_id": "exo-9"}).status_code == 404
+    r = client.post("/api/assist/design", json={"device_id": "exo-9", "K_h_N_m_per_rad": 9.0})
+    assert r.status_code == 422 and "not both" in r.json()["detail"][0]["msg"]
+
+
+def test_a_knee_sessions_feasible_set_at_its_current_settings(client):
+    from backend.assist.controller import knee_design_params
+    from backend.session.models import SessionRecord
+
+    app = client.app
+    admin = TestClient(app, client=("10.0.2.11", 50000))
+    assert admin.post("/api/auth/login", json={"username": "admin", "password": PASSWORD}).status_code == 200
+    body = {"name": "Bea", "birth_date": "1961-02-03", "sex": "female", "height_m": 1.6, "mass_kg": 60}
+    patient = admin.post("/api/patients", json=body).json()["id"]
+    params = knee_design_params().as_dict()
+    rows = {
+        "k-live": ("active-assisted", {"assist": {"w_f_rad_s": 10.0, "delta": 0.3, "assist_scale": 0.5}, "design": {"params": params}}),
+        "k-old": ("active-assisted", {"assist": {"w_f_rad_s": 10.0, "delta": 0.3}, "design": {"bands": []}}),
+        "k-res": ("active-resistive", {"assist": {"alpha": 0.9, "beta_s": -0.01}, "design": {"resistive": {}}}),
+    }
+    with app.state.db.session() as db:
+        for sid, (mode, gains) in rows.items():
+            db.add(SessionRecord(id=sid, patient_id=patient, therapist_id=1, device_id="d", device_kind="knee_exo",
+                                 mode=mode, gains=gains, trajectory={}, state="stopped"))
+        db.commit()
+    out = admin.get("/api/sessions/k-live/assist", params={"feasible_set": "true"}).json()
+    fs = out["feasible_set"]
+    assert fs["assist_scale"] == 0.5 and fs["delta"] == 0.3 and fs["max_assist_scale"] == pytest.approx(1.0, abs=0.05)
+    (region,) = fs["feasible_sets"]
+    assert region["current"]["alpha"] == pytest.approx(1 + 0.5 * (region["designed"]["alpha"] - 1))
+    assert "feasible_set" not in admin.get("/api/sessions/k-live/assist").json()  # only when asked: it costs a design
+    for sid in ("k-old", "k-res"):  # no design model kept, or no schedule at all
+        assert admin.get(f"/api/sessions/{sid}/assist", params={"feasible_set": "true"}).json()["feasible_set"] is None

@@ -153,3 +153,45 @@ def test_emg_blocks_run_with_the_simulation():
     _run(sim, 0.2)
     first, block = sim.read_emg()
     assert first == 301 and block.shape == (3, 200)
+
+
+def test_the_simulated_wearer_contracts_maximally_when_the_plant_is_told_so():
+    from hardware.node.plant import SimulatedKneeExo
+    from hardware.sim.knee_exo import MUSCLE_SHARES, Contraction
+
+    plant = SimulatedKneeExo(KneeExoSimConfig(period_s=0.01), PatientModel(frequency_rad_s=3.8, weakness=0.5))
+    assert plant.info()["config"] == {"patient": ["contract"]}
+    for bad in ({"patient": "relax"}, {"patient": "contract", "onset_s": -1.0}, {"patient": "contract", "hold_s": "4"},
+                {"patient": "contract", "hold_s": 0.5, "ramp_s": 0.5}, {"patient": "contract", "extra": 1}, None):
+        with pytest.raises(ValueError):
+            plant.configure(bad)
+    applied = plant.configure({"patient": "contract", "onset_s": 1.0, "hold_s": 2.0})
+    assert applied["applies_to"] == "next session" and applied["hold_s"] == 2.0
+    # Nothing happens before the session's first command: the wearer still swings.
+    plant.write(None)
+    plant.advance(0.5)
+    assert not plant.sim.contracting
+    muscle, emg = [], []
+    x_hold = plant.read()[3]
+    for _ in range(400):  # 4 s of a session holding the carriage still
+        plant.write((x_hold, 1.0, 0.0))
+        plant.advance(0.01)
+        muscle.append(plant.read()[7])
+    emg = plant.read_emg()[1][:, 500:]  # volts, from 0.5 s into the session on
+    muscle = np.array(muscle)
+    capacity = plant.sim.patient.capacity_N_m
+    assert np.abs(muscle[:90]).max() < 1e-9  # resting before the onset (1 s)
+    assert muscle[150:250].min() == pytest.approx(-capacity)  # full effort, into extension
+    assert np.abs(muscle[320:]).max() < 1e-9  # resting again after the hold
+    # The EMG of the push: the largest share's muscle at activation 1 (plus tone), the others at their share.
+    push = emg[:, 1500:2500]  # 2.0-3.0 s of the session
+    rms_mV = np.sqrt(np.mean(push**2, axis=1)) * 1e3
+    expected = [0.02 + s / max(MUSCLE_SHARES) for s in MUSCLE_SHARES]
+    amplitude_mV = np.asarray(plant.config.emg.amplitude_mV)
+    assert rms_mV == pytest.approx(amplitude_mV * np.asarray(expected), rel=0.15)
+    # A pause longer than a watchdog blip, then a new session: the contraction is over, the swing is back.
+    plant.write(None)
+    plant.advance(1.5)
+    plant.write((x_hold, 1.0, 0.0))
+    assert not plant.sim.contracting
+    assert Contraction(onset_s=0.0, hold_s=1.0, ramp_s=0.0).level(0.5) == 1.0

@@ -44,6 +44,9 @@ POLICY: dict[tuple[str, str], set[str] | None] = {
     ("POST", "/api/patients/{patient_id}/cable-calibrations"): CARERS,
     ("GET", "/api/patients/{patient_id}/cable-calibrations"): ALL,
     ("GET", "/api/patients/{patient_id}/cable-calibrations/{calibration_id}"): ALL,
+    ("POST", "/api/patients/{patient_id}/emg-references"): CARERS,
+    ("GET", "/api/patients/{patient_id}/emg-references"): ALL,
+    ("GET", "/api/patients/{patient_id}/emg-references/{reference_id}"): ALL,
     ("GET", "/api/audit"): ADMIN,
     ("GET", "/api/devices"): ALL,
     ("GET", "/api/devices/{device_id}"): ALL,
@@ -143,7 +146,7 @@ def world(api):
     assert r.status_code == 200, r.text
     return {"patient_id": patient["id"], "user_id": users["viewer"], "device_id": "no-rig",
             "session_id": "00000000-0000-0000-0000-000000000000", "identification_id": 999999, "calibration_id": 999999,
-            "path": "index.html"}
+            "reference_id": 999999, "path": "index.html"}
 
 
 @pytest.mark.parametrize("who", [None, "viewer", "therapist", "admin"])

@@ -78,6 +78,11 @@ class DeviceKind:
         ``check_live_gains(ctx, session, gains) -> dict``: a running session's new
         gains checked like those it started with (the law's dict), or None when
         the kind takes no live gain change.
+    apply_live_change : callable or None
+        ``apply_live_change(current, change) -> settings``: for a kind whose live
+        change names only part of its settings (the knee's ``assist_scale`` or
+        ``delta``), the full settings after it; None: the change is the new
+        settings (the rig's gains).
     """
 
     name: str
@@ -90,6 +95,7 @@ class DeviceKind:
     stored: Callable[[dict], dict]
     read_stored: Callable[[dict], dict]
     check_live_gains: Callable[..., dict] | None = None
+    apply_live_change: Callable[[Any, Any], Any] | None = None
 
     def __post_init__(self):
         if self.settings_field not in SETTINGS_FIELDS:

@@ -39,6 +39,8 @@ export interface KneeAssistSettings {
   /** Active-assisted: design range [0, w_f] and comfort bound. */
   w_f_rad_s: number;
   delta: number;
+  /** Active-assisted: the designed assistance scaled about the unassisted point (1: as designed). */
+  assist_scale?: number;
   /** Active-resistive: fixed gains of x_md = alpha x_h + beta x_h_dot. */
   alpha: number;
   beta_s: number;

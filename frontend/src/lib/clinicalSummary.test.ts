@@ -44,6 +44,27 @@ describe('clinical summary rows', () => {
     expect(emg).toEqual({ key: 'emg_rectus_femoris_rms_V', label: 'EMG rectus femoris (RMS)', value: '93.0', unit: 'µV' });
   });
 
+  it('shows EMG in %MVC when the summary is normalised by a reference contraction', () => {
+    const normalised: ClinicalSummary = {
+      ...knee,
+      emg: {
+        unit: 'V',
+        channels: { rectus_femoris: { rms_V: 9.3e-5, rms_pct_mvc: 43.9 }, vastus_lateralis: { rms_V: 1e-4, rms_pct_mvc: null } },
+        reference: { id: 3, recorded_at: '2026-12-15T10:00:10Z', session_id: 's0' },
+      },
+      emg_normalisation: 'mvc',
+    };
+    const rows = summaryRows(normalised);
+    expect(rows.find((r) => r.key === 'emg_rectus_femoris_rms_pct_mvc')).toEqual({
+      key: 'emg_rectus_femoris_rms_pct_mvc',
+      label: 'EMG rectus femoris (RMS)',
+      value: '44',
+      unit: '%MVC',
+    });
+    expect(rows.find((r) => r.key === 'emg_vastus_lateralis_rms_pct_mvc')?.value).toBe('—');
+    expect(rows.some((r) => r.key === 'emg_rectus_femoris_rms_V')).toBe(false);
+  });
+
   it('knows no rows for an unknown kind', () => {
     expect(summaryRows({ ...knee, device_kind: 'other' })).toEqual([]);
   });

@@ -30,7 +30,13 @@ export interface ClinicalSummary {
   duration_s: number | null;
   range_of_motion: Record<string, RomJoint | null>;
   headline: Record<string, number | null>;
-  emg: { unit: string; channels: Record<string, { rms_V: number | null }> } | null;
+  emg: {
+    unit: string;
+    channels: Record<string, { rms_V: number | null; rms_pct_mvc?: number | null }>;
+    /** The reference contraction the %MVC figures are of (only with emg_normalisation 'mvc'). */
+    reference?: { id: number; recorded_at: string | null; session_id: string | null; window_s?: number | null };
+  } | null;
+  /** 'mvc': EMG also in %MVC of the patient's reference; 'none': volts only; null: no EMG for the kind. */
   emg_normalisation: string | null;
   events: Record<string, number>;
   notes: string[];
@@ -146,7 +152,11 @@ export interface SummaryRow {
   unit: string;
 }
 
-/** The headline rows of one summary, in the kind's order, then EMG per muscle. */
+/**
+ * The headline rows of one summary, in the kind's order, then EMG per muscle:
+ * in %MVC when the summary is normalised by a reference contraction, else in µV
+ * (the card then shows the no-MVC notice).
+ */
 export function summaryRows(summary: ClinicalSummary): SummaryRow[] {
   const kind = summary.device_kind;
   if (!isKind(kind)) return [];
@@ -156,8 +166,15 @@ export function summaryRows(summary: ClinicalSummary): SummaryRow[] {
     value: formatMetric(summary.headline[metric.key], metric),
     unit: metric.unit,
   }));
+  const mvc = summary.emg_normalisation === 'mvc';
   for (const [muscle, values] of Object.entries(summary.emg?.channels ?? {})) {
-    const metric = m(`emg_${muscle}_rms_V`, `EMG ${muscle.replace(/_/g, ' ')} (RMS)`, 'µV', 1, 1e6);
+    const label = `EMG ${muscle.replace(/_/g, ' ')} (RMS)`;
+    if (mvc && values.rms_pct_mvc !== undefined) {
+      const metric = m(`emg_${muscle}_rms_pct_mvc`, label, '%MVC', 0);
+      rows.push({ key: metric.key, label, value: formatMetric(values.rms_pct_mvc, metric), unit: metric.unit });
+      continue;
+    }
+    const metric = m(`emg_${muscle}_rms_V`, label, 'µV', 1, 1e6);
     rows.push({ key: metric.key, label: metric.label, value: formatMetric(values.rms_V, metric), unit: metric.unit });
   }
   return rows;

@@ -51,6 +51,9 @@ describe('knee number formatting', () => {
     expect(settingsSummary({ mode: 'active-assisted', device_kind: 'knee_exo', gains: null, assist })).toBe(
       'fuzzy OFAC over 0–10.0 rad/s · δ 0.30',
     );
+    expect(settingsSummary({ mode: 'active-assisted', device_kind: 'knee_exo', gains: null, assist: { ...assist, assist_scale: 0.6 } })).toBe(
+      'fuzzy OFAC over 0–10.0 rad/s · δ 0.30 · assistance 60 %',
+    );
     expect(settingsSummary({ mode: 'active-resistive', device_kind: 'knee_exo', gains: null, assist })).toBe('α 0.9000 · β -0.0100 s');
     expect(settingsSummary({ mode: 'passive', device_kind: 'knee_exo', gains: null, assist })).toBe('1.00 rad/s · ±17.2° about 20.1°');
   });

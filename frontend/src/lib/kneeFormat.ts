@@ -101,6 +101,7 @@ export function settingsSummary(s: {
   assist?: {
     w_f_rad_s: number;
     delta: number;
+    assist_scale?: number;
     alpha: number;
     beta_s: number;
     frequency_rad_s: number;
@@ -113,7 +114,11 @@ export function settingsSummary(s: {
     const g = s.gains;
     return g ? `K ${g.K_ad_N_per_m} N/m · C ${g.C_ad_N_s_per_m} N·s/m · M ${g.M_ad_kg} kg` : '—';
   }
-  if (s.mode === 'active-assisted') return `fuzzy OFAC over 0–${num(a.w_f_rad_s, 1)} rad/s · δ ${num(a.delta, 2)}`;
+  if (s.mode === 'active-assisted') {
+    // The level only when it is not the design's own (a live change or a gentler start).
+    const level = a.assist_scale !== undefined && a.assist_scale !== 1 ? ` · assistance ${Math.round(a.assist_scale * 100)} %` : '';
+    return `fuzzy OFAC over 0–${num(a.w_f_rad_s, 1)} rad/s · δ ${num(a.delta, 2)}${level}`;
+  }
   if (s.mode === 'active-resistive') return `α ${num(a.alpha, 4)} · β ${num(a.beta_s, 4)} s`;
   return `${num(a.frequency_rad_s, 2)} rad/s · ±${degreesOf(a.amplitude_rad)}° about ${degreesOf(a.mean_rad)}°`;
 }

@@ -7,6 +7,7 @@ import { Button } from '../components/Button';
 import { Alert, Card } from '../components/Card';
 import { GroupChart } from '../components/GroupChart';
 import { AssistCard } from '../components/knee/AssistCard';
+import { LiveAssistCard } from '../components/knee/LiveAssistCard';
 import { EmgLiveCharts } from '../components/knee/EmgLiveCharts';
 import { LiveChart } from '../components/LiveChart';
 import { PatientLink } from '../components/records/PatientLink';
@@ -355,6 +356,9 @@ export function LiveSessionPage() {
         </div>
       )}
       {kind === 'knee_exo' && session && <AssistCard session={session} buffer={channelBuffer} />}
+      {kind === 'knee_exo' && session?.mode === 'active-assisted' && (
+        <LiveAssistCard key={session.id} session={session} canChange={running && mayStop} onApplied={acceptSession} />
+      )}
       {kind === 'knee_exo' && (
         <Card title={<>EMG <span className="muted">(last {WINDOW_S} s)</span></>}>
           <EmgLiveCharts emg={emg} channels={emgChannels} frozen={frozen} />

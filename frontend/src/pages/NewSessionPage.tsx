@@ -293,7 +293,13 @@ export function NewSessionPage({ patientId, patientLimits }: { patientId: number
                 Loading the devices…
               </p>
             ) : isKnee ? (
-              <KneeSettingsFields mode={values.mode} values={kneeValues} errors={kneeErrors} onChange={setKnee} />
+              <KneeSettingsFields
+                mode={values.mode}
+                values={kneeValues}
+                errors={kneeErrors}
+                onChange={setKnee}
+                deviceId={values.device_id}
+              />
             ) : isCable ? (
               <>
                 <CableCalibrationState

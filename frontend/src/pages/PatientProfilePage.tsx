@@ -6,6 +6,7 @@ import type { Patient } from '../api/recordTypes';
 import { useUser } from '../auth/AuthContext';
 import { canEditPatients, canStartSessions, isAdmin } from '../auth/roles';
 import { Alert, Card } from '../components/Card';
+import { EmgReferenceCard } from '../components/emg/EmgReferenceCard';
 import { CableCalibrationCard } from '../components/calibration/CableCalibrationCard';
 import { AnthropometricsForm } from '../components/records/AnthropometricsForm';
 import { AssignmentsEditor, StaffIds } from '../components/records/AssignmentsEditor';
@@ -169,6 +170,7 @@ export function PatientProfilePage() {
         </div>
       </div>
       <CableCalibrationCard patientId={patient.id} />
+      <EmgReferenceCard patientId={patient.id} />
     </>
   );
 }

@@ -5,6 +5,7 @@ import { api, errorMessage } from '../../api/client';
 import { knee, type EmgCompare, type EmgSeries, type EmgSummary } from '../../api/knee';
 import type { SessionRead } from '../../api/types';
 import { muscleLabel, V_TO_MV } from '../../lib/emgLive';
+import { compareRowsPctMvc, isMvc, pctMvc, type Normalisation, type PctMvcFields } from '../../lib/emgReference';
 import { formatDateTime } from '../../lib/format';
 import { compareRows, millivolts, num } from '../../lib/kneeFormat';
 import { useLoad } from '../../lib/useLoad';
@@ -79,7 +80,8 @@ function EmgReviewChart({ channel, data }: { channel: string; data: Cols }) {
   );
 }
 
-function SummaryTable({ summary }: { summary: EmgSummary }) {
+function SummaryTable({ summary }: { summary: EmgSummary & Normalisation }) {
+  const mvc = isMvc(summary);
   return (
     <div className="table-wrap">
       <table className="table table-compact" data-testid="emg-summary">
@@ -98,10 +100,17 @@ function SummaryTable({ summary }: { summary: EmgSummary }) {
             <th scope="col" className="num">
               max / min amplitude [mV]
             </th>
+            {mvc && (
+              <>
+                <th scope="col" className="num">RMS [%MVC]</th>
+                <th scope="col" className="num">mean envelope [%MVC]</th>
+                <th scope="col" className="num">peak envelope [%MVC]</th>
+              </>
+            )}
           </tr>
         </thead>
         <tbody>
-          {summary.channels.map((c) => (
+          {summary.channels.map((c: EmgSummary['channels'][number] & PctMvcFields) => (
             <tr key={c.name} data-testid={`emg-summary-${c.name}`}>
               <th scope="row">
                 {muscleLabel(c.name)} <span className="mono muted">{c.name}</span>
@@ -112,6 +121,45 @@ function SummaryTable({ summary }: { summary: EmgSummary }) {
               <td className="num">
                 {millivolts(c.max_amplitude)} / {millivolts(c.min_amplitude)}
               </td>
+              {mvc && (
+                <>
+                  <td className="num" data-testid={`emg-summary-${c.name}-rms-pct-mvc`}>{pctMvc(c.rms_pct_mvc, 1)}</td>
+                  <td className="num">{pctMvc(c.mean_envelope_pct_mvc, 1)}</td>
+                  <td className="num">{pctMvc(c.peak_envelope_pct_mvc, 1)}</td>
+                </>
+              )}
+            </tr>
+          ))}
+        </tbody>
+      </table>
+    </div>
+  );
+}
+
+type EmgCompareNormalised = EmgCompare & { normalisation?: string; reduction_basis?: string; notice?: string | null };
+
+/** Each session's figures over its own reference contraction, when both have one. */
+function ComparePctMvcTable({ result }: { result: EmgCompareNormalised }) {
+  const rows = compareRowsPctMvc(result.channels as unknown as Parameters<typeof compareRowsPctMvc>[0], muscleLabel);
+  return (
+    <div className="table-wrap">
+      <table className="table table-compact" data-testid="emg-compare-pct-mvc">
+        <caption className="muted">In % of each session's reference contraction (MVC)</caption>
+        <thead>
+          <tr>
+            <th scope="col">Muscle</th>
+            <th scope="col">Quantity</th>
+            <th scope="col" className="num">unassisted [%MVC]</th>
+            <th scope="col" className="num">assisted [%MVC]</th>
+          </tr>
+        </thead>
+        <tbody>
+          {rows.map((r) => (
+            <tr key={`${r.channel}-${r.metric}`}>
+              <th scope="row">{r.channel}</th>
+              <td>{r.metric}</td>
+              <td className="num">{r.unassisted}</td>
+              <td className="num">{r.assisted}</td>
             </tr>
           ))}
         </tbody>
@@ -177,7 +225,7 @@ function Compare({ session }: { session: SessionRead }) {
   const [thisIs, setThisIs] = useState<'assisted' | 'unassisted'>(
     session.mode === 'active-assisted' ? 'assisted' : 'unassisted',
   );
-  const [result, setResult] = useState<EmgCompare | null>(null);
+  const [result, setResult] = useState<EmgCompareNormalised | null>(null);
   const [error, setError] = useState<string | null>(null);
   const [loading, setLoading] = useState(false);
 
@@ -240,10 +288,17 @@ function Compare({ session }: { session: SessionRead }) {
       {result && (
         <>
           <CompareTable result={result} />
+          {result.normalisation === 'mvc' && <ComparePctMvcTable result={result} />}
           <p className="chart-note">
-            Reduction = (|unassisted| − |assisted|) / |unassisted|; positive means less muscle activity with assistance.
+            Reduction = (|unassisted| − |assisted|) / |unassisted|; positive means less muscle activity with assistance
+            {result.reduction_basis === 'pct_mvc' ? ', taken of the %MVC figures (each session over its own reference)' : ''}.
             Durations: assisted {num(result.duration_s.assisted, 1)} s, unassisted {num(result.duration_s.unassisted, 1)} s.
           </p>
+          {result.normalisation !== 'mvc' && (
+            <p className="chart-note" data-testid="emg-compare-notice">
+              In volts: {result.notice ?? 'neither session has a reference contraction (MVC) recorded before it'}.
+            </p>
+          )}
         </>
       )}
     </Card>
@@ -252,7 +307,10 @@ function Compare({ session }: { session: SessionRead }) {
 
 /** The EMG of a knee session: summary per channel, raw and envelope charts, and the comparison. */
 export function EmgReview({ session }: { session: SessionRead }) {
-  const summary = useLoad((signal) => knee.emgSummary(session.id, signal), [session.id]);
+  const summary = useLoad(
+    async (signal): Promise<EmgSummary & Normalisation> => knee.emgSummary(session.id, signal),
+    [session.id],
+  );
   const chartsRef = useRef<HTMLDivElement>(null);
   const [series, setSeries] = useState<EmgSeries | null>(null);
   const [seriesError, setSeriesError] = useState<string | null>(null);
@@ -293,7 +351,14 @@ export function EmgReview({ session }: { session: SessionRead }) {
             <p className="chart-note">
               Over {num(summary.data.duration_s, 1)} s of EMG at {num(summary.data.fs_hz, 0)} Hz; band-pass 20–450 Hz,
               50 Hz notch, envelope low-pass 6 Hz (zero-phase); first {summary.data.settle_s} s of each stretch left out
-              (filter start-up); not normalised (no reference contraction in a session).{' '}
+              (filter start-up);{' '}
+              <span data-testid="emg-review-normalisation">
+                {isMvc(summary.data)
+                  ? `%MVC of the patient's reference contraction #${summary.data.reference?.id} recorded ${formatDateTime(
+                      summary.data.reference?.recorded_at ?? null,
+                    )} (RMS over its RMS, envelopes over its mean envelope, best ${summary.data.reference?.window_s ?? 0.5} s).`
+                  : 'not normalised: this patient has no reference contraction (MVC) recorded before this session.'}
+              </span>{' '}
               <span data-testid="emg-review-gaps">
                 {summary.data.gaps === 0 ? 'No gaps.' : `${summary.data.gaps} gaps in the recording (filters restarted after each).`}
               </span>

@@ -1,5 +1,6 @@
 import type { ClinicalSummary } from '../../lib/clinicalSummary';
 import { romRows, summaryRows } from '../../lib/clinicalSummary';
+import { formatDateTime } from '../../lib/format';
 import { Card } from '../Card';
 
 /** What a clinician reads first: the session's headline numbers and its range of motion. */
@@ -63,7 +64,14 @@ export function ClinicalSummaryCard({ summary }: { summary: ClinicalSummary }) {
         )}
         {summary.emg && summary.emg_normalisation === 'none' && (
           <p className="chart-note" data-testid="clinical-emg-notice">
-            EMG in microvolts, not normalised: this patient has no reference contraction (MVC) recorded.
+            EMG in microvolts, not normalised: this patient has no reference contraction (MVC) recorded before this session.
+          </p>
+        )}
+        {summary.emg && summary.emg_normalisation === 'mvc' && summary.emg.reference && (
+          <p className="chart-note" data-testid="clinical-emg-reference">
+            EMG in % of the patient's reference contraction (MVC) #{summary.emg.reference.id}
+            {summary.emg.reference.recorded_at ? `, recorded ${formatDateTime(summary.emg.reference.recorded_at)}` : ''}: the
+            RMS over the RMS of the reference's best 0.5 s. Volts are in the EMG review.
           </p>
         )}
         {summary.notes.map((n) => (
