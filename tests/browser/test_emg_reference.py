@@ -36,7 +36,7 @@ def test_record_a_reference_contraction_and_review_in_percent_of_mvc(backend, de
     page.get_by_test_id("mvc-start").click()
     expect(page.get_by_test_id("mvc-progress")).to_be_visible(timeout=20_000)
     expect(page.get_by_test_id("mvc-cue")).to_contain_text("PUSH", timeout=15_000)
-    page.locator(".calib-card").filter(has=page.get_by_test_id("mvc-current")).screenshot(
+    page.locator(".mvc-card").screenshot(
         path=str(tmp_path / "emg-reference-push.png"))
     expect(page.get_by_test_id("mvc-levels")).to_be_visible(timeout=90_000)
     row = backend.client.get(f"/api/patients/{pid}/emg-references").json()[0]
@@ -44,7 +44,7 @@ def test_record_a_reference_contraction_and_review_in_percent_of_mvc(backend, de
     expect(page.get_by_test_id("mvc-current")).to_contain_text("reference recorded")
     shown = page.get_by_test_id("mvc-level-vastus_lateralis").locator("td").first.inner_text()
     assert shown == f"{row['mvc_V']['vastus_lateralis'] * 1e6:.1f}", shown
-    card = page.locator(".calib-card").filter(has=page.get_by_test_id("mvc-current"))
+    card = page.locator(".mvc-card")
     card.scroll_into_view_if_needed()
     shot = tmp_path / "emg-reference.png"
     card.screenshot(path=str(shot))

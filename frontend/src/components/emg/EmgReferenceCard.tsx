@@ -167,7 +167,7 @@ export function EmgReferenceCard({ patientId }: { patientId: number }) {
   };
 
   return (
-    <Card title="EMG reference (MVC)" className="calib-card">
+    <Card title="EMG reference (MVC)" className="mvc-card">
       <div data-testid="mvc-current">
         {current ? (
           <>
