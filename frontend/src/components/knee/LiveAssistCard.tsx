@@ -1,3 +1,4 @@
+import { liveChangeErrorTitle } from '../../lib/liveChangeError';
 import { useEffect, useState, type FormEvent } from 'react';
 import { ApiError, errorMessage } from '../../api/client';
 import { knee, type LiveFeasibleSet } from '../../api/knee';
@@ -15,20 +16,6 @@ import { Alert, Card } from '../Card';
 import { Disclosure } from '../Disclosure';
 import { TextField } from '../Field';
 import { FeasibleSetDetails, KneeFeasibleSet } from './KneeFeasibleSet';
-
-function errorTitle(err: unknown): string {
-  if (!(err instanceof ApiError)) return 'Could not change the assistance';
-  switch (err.status) {
-    case 0:
-      return 'Server not reachable';
-    case 409:
-      return 'The session is not running (409)';
-    case 422:
-      return 'Assistance refused (422)';
-    default:
-      return `Could not change the assistance (${err.status})`;
-  }
-}
 
 /** What a session runs with now (the schema's defaults for what an older row does not say). */
 function settingsOf(session: SessionRead): { assist_scale: number; delta: number } {
@@ -110,7 +97,7 @@ export function LiveAssistCard({ session, canChange, onApplied }: LiveAssistCard
       onApplied(s);
     } catch (err) {
       const nearest = err instanceof ApiError ? nearestFeasible(err.body) : null;
-      setRefusal({ title: errorTitle(err), message: errorMessage(err), nearest });
+      setRefusal({ title: liveChangeErrorTitle(err, 'assistance'), message: errorMessage(err), nearest });
     } finally {
       setPending(false);
     }

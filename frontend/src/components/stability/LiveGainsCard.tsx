@@ -1,6 +1,7 @@
+import { liveChangeErrorTitle } from '../../lib/liveChangeError';
 import { RIG_LABELS } from '../../lib/clinicalLabels';
 import { useCallback, useEffect, useState, type FormEvent } from 'react';
-import { ApiError, api, errorMessage } from '../../api/client';
+import { api, errorMessage } from '../../api/client';
 import type { Gains, SessionRead } from '../../api/types';
 import { parseNumber } from '../../lib/sessionForm';
 import { Button } from '../Button';
@@ -12,20 +13,6 @@ import { strokeRange } from './stabilityMath';
 function numberOf(text: string): number | null {
   const r = parseNumber(text);
   return 'value' in r ? r.value : null;
-}
-
-function errorTitle(err: unknown): string {
-  if (!(err instanceof ApiError)) return 'Could not change the gains';
-  switch (err.status) {
-    case 0:
-      return 'Server not reachable';
-    case 409:
-      return 'The session is not running (409)';
-    case 422:
-      return 'Gains refused (422)';
-    default:
-      return `Could not change the gains (${err.status})`;
-  }
 }
 
 export interface LiveGainsCardProps {
@@ -89,7 +76,7 @@ export function LiveGainsCard({ session, onApplied }: LiveGainsCardProps) {
       setApplied(`Applied: K_ad ${now.K_ad_N_per_m} N/m, C_ad ${now.C_ad_N_s_per_m} N·s/m.`);
       onApplied(s);
     } catch (err) {
-      setError({ title: errorTitle(err), message: errorMessage(err) });
+      setError({ title: liveChangeErrorTitle(err, 'gains'), message: errorMessage(err) });
     } finally {
       setPending(false);
     }
