@@ -19,7 +19,6 @@ hint gets none and the row says so (``relax.asked`` false).
 from __future__ import annotations
 
 import asyncio
-import json
 import logging
 import threading
 import time
@@ -150,23 +149,16 @@ def ask_to_relax(zenoh_session, *, site: str, device_id: str, info: dict, timeou
         The device offers the hint but did not confirm it: no motion then, since
         a simulated patient who keeps working would spoil the fit.
     """
-    from hardware.protocol import keys
+    from backend.device.service import DeviceConfigError, configure_device
 
     if "relax" not in (info.get("config") or {}).get("patient", []):
         return {"asked": False, "how": "the device takes no hint: the therapist asks the patient to relax"}
-    replies = zenoh_session.get(keys.device_key(site, device_id, "config"), payload=json.dumps({"patient": "relax"}).encode(),
-                                timeout=timeout_s)
-    for reply in replies:
-        if reply.ok is None:
-            continue
-        try:
-            answer = json.loads(reply.ok.payload.to_bytes())
-        except ValueError:
-            continue
-        if answer.get("ok"):
-            return {"asked": True, "confirmed": True, "device": answer.get("applied")}
-        raise CalibrationRunError(f"device {device_id!r} refused the relax hint: {answer.get('error')}")
-    raise CalibrationRunError(f"device {device_id!r} did not confirm that the patient is to relax; nothing moved")
+    try:
+        applied = configure_device(zenoh_session, site=site, device_id=device_id, request={"patient": "relax"},
+                                   what="the relax hint", timeout_s=timeout_s)
+    except DeviceConfigError as exc:
+        raise CalibrationRunError(f"{exc}; nothing moved") from None
+    return {"asked": True, "confirmed": True, "device": applied}
 
 
 def fit_job(recording_path: str, period_s: float, duration_s: float) -> dict:

@@ -18,9 +18,38 @@ import zenoh
 
 from hardware.protocol import keys
 
-__all__ = ["DeviceRecord", "DeviceRegistry"]
+__all__ = ["DeviceRecord", "DeviceRegistry", "DeviceConfigError", "configure_device"]
 
 log = logging.getLogger(__name__)
+
+
+class DeviceConfigError(ValueError):
+    """A device refused a ``config`` request, or did not answer it (the message says which)."""
+
+
+def configure_device(zenoh_session, *, site: str, device_id: str, request: dict, what: str, timeout_s: float = 2.0) -> dict:
+    """Send ``request`` to a node's ``config`` queryable and return what it applied.
+
+    ``what`` names the request in the errors ("the relax hint").
+
+    Raises
+    ------
+    DeviceConfigError
+        The node answered with an error, or no node confirmed within ``timeout_s``.
+    """
+    replies = zenoh_session.get(keys.device_key(site, device_id, "config"), payload=json.dumps(request).encode(),
+                                timeout=timeout_s)
+    for reply in replies:
+        if reply.ok is None:
+            continue
+        try:
+            answer = json.loads(reply.ok.payload.to_bytes())
+        except ValueError:
+            continue
+        if answer.get("ok"):
+            return answer.get("applied")
+        raise DeviceConfigError(f"device {device_id!r} refused {what}: {answer.get('error')}")
+    raise DeviceConfigError(f"device {device_id!r} did not confirm {what}")
 
 
 @dataclass

@@ -32,7 +32,6 @@ Sessions started before the patient's first reference stay in volts.
 from __future__ import annotations
 
 import asyncio
-import json
 import logging
 import threading
 import time
@@ -182,23 +181,16 @@ def ask_to_contract(zenoh_session, *, site: str, device_id: str, info: dict, tim
     ReferenceRunError
         The device offers the hint but did not confirm it: no motion then.
     """
-    from hardware.protocol import keys
+    from backend.device.service import DeviceConfigError, configure_device
 
     if "contract" not in (info.get("config") or {}).get("patient", []):
         return {"asked": False, "how": "the device takes no hint: the therapist gives the cue"}
-    replies = zenoh_session.get(keys.device_key(site, device_id, "config"),
-                                payload=json.dumps({"patient": "contract", **PROTOCOL}).encode(), timeout=timeout_s)
-    for reply in replies:
-        if reply.ok is None:
-            continue
-        try:
-            answer = json.loads(reply.ok.payload.to_bytes())
-        except ValueError:
-            continue
-        if answer.get("ok"):
-            return {"asked": True, "confirmed": True, "device": answer.get("applied")}
-        raise ReferenceRunError(f"device {device_id!r} refused the contraction hint: {answer.get('error')}")
-    raise ReferenceRunError(f"device {device_id!r} did not confirm the contraction hint; nothing moved")
+    try:
+        applied = configure_device(zenoh_session, site=site, device_id=device_id,
+                                   request={"patient": "contract", **PROTOCOL}, what="the contraction hint", timeout_s=timeout_s)
+    except DeviceConfigError as exc:
+        raise ReferenceRunError(f"{exc}; nothing moved") from None
+    return {"asked": True, "confirmed": True, "device": applied}
 
 
 def reference_job(recording_path: str) -> dict:

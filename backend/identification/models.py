@@ -22,7 +22,8 @@ class Identification(Base):
     created_by: Mapped[int] = mapped_column(ForeignKey("users.id"))
     created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow, index=True)
     finished_at: Mapped[datetime | None] = mapped_column(UTCDateTime, nullable=True)
-    # "upload" (CSV records) or "rig" (an excitation run on a device)
+    # "upload" (CSV records), "rig" (the simulated rig in the compute pool) or
+    # "device" (seed 003's protocol on a pneumatic rig over Zenoh, one session per configuration)
     source: Mapped[str] = mapped_column(String(16))
     # "running", "done" or "failed"
     status: Mapped[str] = mapped_column(String(16), default="running")
@@ -31,3 +32,5 @@ class Identification(Base):
     # IdentificationResult.to_dict(traces=True): parameters with std and flags,
     # fit quality per record, the equivalent foot impedance.
     result: Mapped[dict | None] = mapped_column(JSON, nullable=True)
+    # A device run's sessions (mode "identification"), in order; None for the other sources.
+    session_ids: Mapped[list | None] = mapped_column(JSON, nullable=True)

@@ -33,6 +33,10 @@ necessary for honest numbers:
   two.  A Gaussian prior on log J (the geometric inertia estimates, Table 8)
   enters as extra residual rows.  A parameter whose data-only relative
   standard error exceeds the threshold (30 %) is flagged unidentifiable.
+  A direction of the parameters that neither the data nor the prior pin (a
+  short record in one pose) gets the standard error ``UNPINNED_STD_LOG``,
+  large but finite, never the zero variance of a pseudo-inverse: the
+  covariance is always finite, symmetric and positive definite.
 """
 
 from __future__ import annotations
@@ -82,6 +86,7 @@ __all__ = [
     "UNIDENTIFIABLE_REL_STD",
     "DEFAULT_FORCE_NOISE_STD_N",
     "HAC_LAG_S",
+    "UNPINNED_STD_LOG",
 ]
 
 #: Relative standard error above which a parameter is reported unidentifiable.
@@ -90,6 +95,9 @@ UNIDENTIFIABLE_REL_STD = 0.30
 DEFAULT_FORCE_NOISE_STD_N = 0.5
 #: Lag window of the sandwich covariance: the leg's slow modes decay in about 0.2-0.4 s.
 HAC_LAG_S = 0.2
+#: Standard error (log-parameters, i.e. relative) of a direction the data and prior do not pin:
+#: a factor e^10 (2e4) either way, far above any threshold, finite so the covariance stays usable.
+UNPINNED_STD_LOG = 10.0
 #: Relative step of the finite-difference Jacobian in log-parameters.
 _FD_STEP = 1e-6
 
@@ -369,6 +377,22 @@ def _bartlett_sandwich(g: np.ndarray, lag: int) -> np.ndarray:
     return 0.5 * (S + S.T)
 
 
+def _bounded_inverse(H: np.ndarray) -> np.ndarray:
+    """Inverse of a symmetric information matrix with its eigenvalues floored at ``UNPINNED_STD_LOG**-2``.
+
+    A pseudo-inverse drops the directions with no information, giving them
+    zero variance (as if known exactly), and one of round-off's slightly
+    negative eigenvalues gives a negative variance; both end in a zero, NaN
+    or infinite standard error.  Here they get the variance
+    ``UNPINNED_STD_LOG**2`` instead; better-pinned directions are inverted
+    as they are.  The result is symmetric positive definite.
+    """
+    H = 0.5 * (H + H.T)
+    lam, V = np.linalg.eigh(H)
+    inv = (V / np.maximum(lam, UNPINNED_STD_LOG**-2)) @ V.T
+    return 0.5 * (inv + inv.T)
+
+
 def _fit_core(
     family,
     records: Sequence[Record],
@@ -424,13 +448,22 @@ def _fit_core(
     res, Jn = objective._evaluate(theta)
     n_data = sum(rec.n_est for rec in prepared)
     Jd, ed = Jn[:n_data], res[:n_data]
-    H_data = Jd.T @ Jd
+    with np.errstate(all="ignore"):
+        H_data = Jd.T @ Jd
+    # A parameter whose predictions blew up at the estimate has no usable
+    # derivative: it counts as unpinned (its column dropped), not as a NaN.
+    broken = ~(np.all(np.isfinite(Jd), axis=0) & np.all(np.isfinite(H_data), axis=0))
+    if broken.any():
+        Jd = np.where(broken[None, :], 0.0, Jd)
+        H_data = Jd.T @ Jd
+        notes.append("no finite sensitivity at the estimate for " + ", ".join(n for n, b in zip(family.names, broken) if b))
+    ed = np.where(np.isfinite(ed), ed, 0.0)
     P_prior = np.zeros_like(H_data)
     if prior_rows is not None:
         idx, _, std = prior_rows
         P_prior[idx, idx] = 1.0 / np.asarray(std) ** 2
     H = H_data + P_prior
-    Hinv = np.linalg.pinv(H)
+    Hinv = _bounded_inverse(H)
     S = np.zeros_like(H)
     start = 0
     for rec in prepared:
@@ -439,14 +472,21 @@ def _fit_core(
         start += rec.n_est
     cov_cr = Hinv
     cov_hac = Hinv @ (S + P_prior) @ Hinv
-    var = np.maximum(np.diag(cov_cr), np.diag(cov_hac))
-    std_log = np.sqrt(np.abs(var))
-    with np.errstate(all="ignore"):
-        data_var = np.diag(np.linalg.pinv(H_data))
-        rank = np.linalg.matrix_rank(H_data, tol=1e-10 * np.max(np.abs(H_data)))
-    data_rel = np.sqrt(np.abs(data_var)) if rank == H_data.shape[0] else np.full(theta.size, np.inf)
-    # Scale the reported covariance so its diagonal is the reported variance.
-    scale = np.sqrt(var / np.maximum(np.diag(cov_cr), 1e-300))
+    # Both diagonals are positive (cov_cr's is at least 1/lambda_max(H)); the
+    # sandwich may widen an unpinned direction, never past the cap.
+    var = np.minimum(np.maximum(np.diag(cov_cr), np.diag(cov_hac)), UNPINNED_STD_LOG**2)
+    std_log = np.sqrt(var)
+    # The data alone, inverted exactly (a floor there would act as a prior and
+    # make a parameter correlated with an unpinned one look pinned) when they
+    # pin every direction; otherwise no parameter is trusted on the data alone.
+    # Capped like the posterior: a cap above any threshold keeps the flags.
+    if np.linalg.matrix_rank(H_data, tol=1e-10 * np.max(np.abs(H_data))) == H_data.shape[0]:
+        data_rel = np.minimum(np.sqrt(np.abs(np.diag(np.linalg.pinv(H_data)))), UNPINNED_STD_LOG)
+    else:
+        data_rel = np.full(theta.size, UNPINNED_STD_LOG)
+    # Scale the reported covariance so its diagonal is the reported variance
+    # (a congruence by a positive diagonal: still symmetric positive definite).
+    scale = np.sqrt(var / np.diag(cov_cr))
     covariance = cov_cr * np.outer(scale, scale)
     values = np.exp(theta)
     params = {}

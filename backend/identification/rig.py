@@ -47,6 +47,7 @@ __all__ = [
     "DEFAULT_RECORDS",
     "LIVE_DECIMATION",
     "MIN_DURATION_S",
+    "suggest_after",
 ]
 
 #: Where a run without a configuration list starts: configuration 2 (knee bent
@@ -314,7 +315,13 @@ def _check_plan(configurations: Sequence[str] | None, n_records: int, duration_s
         raise RigError(f"configurations: {exc}") from None
 
 
-def _suggest(result: IdentificationResult, subject: Subject, records: Sequence[Record], **design) -> dict:
+def suggest_after(result: IdentificationResult, subject: Subject, records: Sequence[Record], **design) -> dict:
+    """The configuration to record next after ``result`` (``suggest_next_configuration``'s answer as a dict).
+
+    Without a finite covariance to plan from (or a design that cannot be
+    made), the Table 1 configuration recorded least so far, with ``fallback``
+    saying why. ``design``: the keyword arguments of the comparison's designs.
+    """
     why = "the last fit has no finite covariance (records too short?)"
     if np.all(np.isfinite(result.covariance_log)):
         try:
@@ -421,7 +428,7 @@ def run_identification(
         except (IdentificationError, np.linalg.LinAlgError) as exc:
             raise RigError(f"record {k}, configuration {config.label}: the pooled fit failed ({exc})") from None
         # Suggested after every fit, the last one too: it is what to record next visit.
-        suggestion = _suggest(result, subject, records, amplitude_m=amplitude_m, duration_s=duration_s,
+        suggestion = suggest_after(result, subject, records, amplitude_m=amplitude_m, duration_s=duration_s,
                               sample_rate_hz=sample_rate_hz, seed=seed)
         suggestions.append({"after_record": k, **suggestion})
         next_label = suggestion["configuration"]

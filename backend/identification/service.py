@@ -170,6 +170,14 @@ def finish(
     db.commit()
 
 
+def set_session_ids(db: Session, *, identification_id: int, session_ids: list[str]) -> None:
+    """Keep a device run's sessions on its row as they start (so a run that fails half-way lists them)."""
+    row = db.get(Identification, identification_id)
+    if row is not None:
+        row.session_ids = list(session_ids)
+        db.commit()
+
+
 def history(db: Session, *, patient_id: int) -> list[Identification]:
     """The patient's identifications, newest first."""
     return list(

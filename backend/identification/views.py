@@ -7,6 +7,14 @@ nothing stored), then fitted in the compute pool: 202 with the ``running`` row.
 run on the simulated rig (configuration by configuration, see
 :mod:`backend.identification.rig`) in the compute pool: 202 with the
 ``running`` row (``source`` ``"rig"``); its progress is on the row while it runs.
+``POST /api/patients/{patient_id}/identifications/device-run``  seed 003's protocol
+on a pneumatic rig over Zenoh (:mod:`backend.identification.device_run`): per
+configuration a session of mode ``identification``, recorded and fitted from its
+recording; every check before any motion (404 unknown patient or device, 409 a
+device offline, busy, e-stopped or not a pneumatic rig with an identification
+set-up, 422 a bad configuration or duration, an unstable force gain, an
+excitation the patient's limits would clip) → 202 with the ``running`` row
+(``source`` ``"device"``, its ``session_ids`` as they start).
 ``GET  /api/patients/{patient_id}/identifications``  the history (trend view).
 ``GET  /api/identifications/{identification_id}``    one, with the fit's traces
 (and ``progress`` while it runs: record k of n, stage, live samples).
@@ -39,6 +47,10 @@ from backend.identification.rig import (
     RigError,
     parameters_from_dict,
 )
+from backend.identification.device_run import MAX_DURATION_S as DEVICE_MAX_DURATION_S
+from backend.identification.device_run import MIN_DURATION_S as DEVICE_MIN_DURATION_S
+from backend.identification.device_run import DeviceRunPlan, plan_job, supervise
+from backend.identification.force_loop import DEFAULT_FORCE_GAIN
 from backend.identification.subject import SubjectError, subject_from_dict
 from backend.identification.service import (
     MAX_RECORDS,
@@ -52,6 +64,7 @@ from backend.identification.service import (
     subject_of,
 )
 from backend.ids import PathId
+from backend.session.errors import SessionError
 from backend.patient.service import PatientNotFound, visible_patient
 from backend.timeutil import as_utc
 from backend.user.models import ROLES, User
@@ -94,6 +107,21 @@ class RigRunCreate(BaseModel):
     seed: int = Field(default=0, ge=0, le=2**31 - 1)
 
 
+class DeviceRunCreate(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    device_id: str = Field(min_length=1, max_length=64, description="a pneumatic rig with an identification set-up")
+    configurations: list[int | str] = Field(
+        default=[1, 2, 3, 4], min_length=1, max_length=MAX_RECORDS,
+        description="in order: 1-4 of Table 1 (or custom:th1,th2,th3 in deg); one session each")
+    duration_s: float = Field(default=20.0, ge=DEVICE_MIN_DURATION_S, le=DEVICE_MAX_DURATION_S,
+                              description="each configuration's excitation [s] (the paper: 20 s)")
+    force_gain: float = Field(default=DEFAULT_FORCE_GAIN, ge=0.0, le=50.0,
+                              description="the rig's force-loop gain kp (checked against its stable region per configuration)")
+    subject: dict[str, float] | None = Field(default=None, description="overrides of the subject data from the profile")
+    seed: int = Field(default=0, ge=0, le=2**31 - 1, description="seed of the random excitations")
+
+
 class IdentificationRead(BaseModel):
     id: int
     patient_id: int
@@ -105,6 +133,9 @@ class IdentificationRead(BaseModel):
     error: str | None
     configurations: list[str]
     result: dict[str, Any] | None
+    session_ids: list[str] | None = Field(default=None, description="a device run's sessions (mode identification), in order")
+    parameters: dict[str, dict[str, Any]] | None = Field(
+        default=None, description="once done: K1..J3, each {value, std, identifiable, unit} (the result's parameters)")
     progress: dict[str, Any] | None = Field(default=None, description="while running: record, records, configuration, stage, fraction, overall, live")
 
 
@@ -125,6 +156,8 @@ def _read(row: Identification, *, traces: bool, progress: dict | None = None) ->
         error=row.error,
         configurations=list(row.configurations),
         result=result,
+        session_ids=list(row.session_ids) if row.session_ids is not None else None,
+        parameters=(row.result or {}).get("parameters"),
         progress=progress if row.status == "running" else None,
     )
 
@@ -244,6 +277,80 @@ async def rig_run_route(
     task = asyncio.create_task(_rig_and_store(request, row.id, plan, subject))
     request.app.state.background_tasks.add(task)
     task.add_done_callback(request.app.state.background_tasks.discard)
+    return _read(row, traces=False, progress=registry.get(row.id))
+
+
+def _device_for_run(app, device_id: str) -> dict:
+    """The rig's fresh info, or the HTTPException that says why it cannot run (nothing moves)."""
+    from backend.session.kinds.identification import check_device
+
+    record = app.state.devices.get(device_id)
+    if record is None:
+        raise HTTPException(404, f"unknown device {device_id!r}")
+    if not record.online:
+        raise HTTPException(409, f"device {device_id!r} is offline")
+    info = app.state.devices.refresh_info(device_id)
+    if info is None:
+        raise HTTPException(409, f"device {device_id!r} does not answer")
+    try:
+        check_device(info)
+    except SessionError as exc:
+        raise HTTPException(exc.status, f"device {device_id!r}: {exc.message}") from None
+    if record.busy_session_id is not None:
+        raise HTTPException(409, f"device {device_id!r} is busy with session {record.busy_session_id}")
+    if info.get("status", {}).get("estop_latched"):
+        raise HTTPException(409, f"device {device_id!r} has its e-stop latched; re-arm it first")
+    return info
+
+
+@router.post("/api/patients/{patient_id}/identifications/device-run", status_code=202, response_model=IdentificationRead,
+             responses={404: {}, 409: {}, 422: {}})
+async def device_run_route(
+    patient_id: PathId, spec: DeviceRunCreate, request: Request, db: Session = Depends(get_db), user: User = Depends(carers)
+):
+    """Identify on the pneumatic rig over Zenoh: per configuration a recorded session of random force, then the pooled fit."""
+    app = request.app
+    try:
+        labels = [parse_configuration(c).label for c in spec.configurations]
+    except RecordError as exc:
+        raise HTTPException(422, f"configurations: {exc}") from None
+    patient = await asyncio.to_thread(_patient, db, user, patient_id, treat=True)
+    try:
+        subject = subject_of(patient, spec.subject)
+        subject_from_dict(subject)
+    except (IdentificationInputError, SubjectError) as exc:
+        raise HTTPException(422, str(exc)) from None
+    info = await asyncio.to_thread(_device_for_run, app, spec.device_id)
+    pool: ComputePool = app.state.compute
+    limits = dict(patient.limits)
+    # Every configuration's excitation checked now, at the nominal leg: a run refused for
+    # one of them is refused before the first moves (later designs are checked again).
+    for k, label in enumerate(dict.fromkeys(labels)):
+        try:
+            await pool.run(plan_job, info, limits, subject, label, estimate=None, rel_std=None,
+                           duration_s=spec.duration_s, seed=spec.seed + k + 1, force_gain=spec.force_gain)
+        except SessionError as exc:
+            raise HTTPException(exc.status, exc.message) from None
+        except ComputeUnavailable as exc:
+            raise HTTPException(503, str(exc)) from None
+
+    def begin() -> Identification:
+        row = start(db, patient=patient, user_id=user.id, source="device", configurations=labels)
+        row.session_ids = []
+        record(db, action="patient.identification.create", actor=user, target_type="identification", target_id=row.id,
+               patient_id=patient.id, ip=client_ip(request))
+        return row
+
+    row = await asyncio.to_thread(begin)
+    plan = DeviceRunPlan(identification_id=row.id, patient_id=patient.id, therapist_id=user.id, device_id=spec.device_id,
+                         configurations=tuple(labels), duration_s=spec.duration_s, seed=spec.seed,
+                         force_gain=spec.force_gain, patient_limits=limits, subject=subject)
+    registry = registry_of(app)
+    registry.start(row.id, records=len(labels), configuration=labels[0])
+    task = asyncio.create_task(supervise(plan, sessions=app.state.sessions, devices=app.state.devices, pool=pool,
+                                         db_factory=app.state.db, registry=registry, zenoh_session=app.state.zenoh))
+    app.state.background_tasks.add(task)
+    task.add_done_callback(app.state.background_tasks.discard)
     return _read(row, traces=False, progress=registry.get(row.id))
 
 

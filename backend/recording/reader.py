@@ -17,6 +17,9 @@ Commands are paired with state frames by ``state_seq`` (the command answers
 that state frame); a command whose state frame is not in the recording is
 paired by time with the last state frame received at or before it was
 published, if that one has no command yet.
+
+A device's DAQ sample blocks (its ``samples`` topic, ``/raw/samples``) come
+back as one array with :func:`sample_stream`, lost blocks counted.
 """
 
 from __future__ import annotations
@@ -52,11 +55,17 @@ from hardware.protocol.frames import (
     decode,
 )
 
-__all__ = ["Recording", "RecordingError", "open_recording", "to_csv"]
+__all__ = ["Recording", "RecordingError", "SampleStream", "open_recording", "sample_stream", "to_csv"]
 
 _SEQ_MOD = 1 << 32
-_KIND_TOPICS = {"state": TOPICS["raw_state"], "command": TOPICS["raw_command"], "emg": TOPICS["raw_emg"]}
-_KIND_TYPES = {"state": StateFrame, "command": CommandFrame, "emg": EmgFrame}
+_KIND_TOPICS = {
+    "state": TOPICS["raw_state"],
+    "command": TOPICS["raw_command"],
+    "emg": TOPICS["raw_emg"],
+    "samples": TOPICS["raw_samples"],
+}
+# "emg" and "samples" frames are both EmgFrame: the topic tells them apart.
+_KIND_TYPES = {"state": StateFrame, "command": CommandFrame, "emg": EmgFrame, "samples": EmgFrame}
 # Record lengths beyond this are garbage from a torn write, not a real record.
 _RECORD_SIZE_LIMIT = 1 << 30
 
@@ -223,6 +232,7 @@ class _Tables:
     matched_command: np.ndarray  # (n_state, n_command_channels), NaN where no command
     commands_unmatched: int
     emg_frames: int
+    samples_frames: int
     undecodable: int
     events: list[dict]
 
@@ -244,6 +254,9 @@ class Recording:
         Channel names in frame order.
     units : dict of str to str
         Unit of every state and command channel.
+    sample_channels, sample_units : tuple of str
+        Names and units of the ``samples`` frames' channels in frame order
+        (empty when the recorder was not given them, and in older recordings).
     metadata : dict
         The caller's metadata given to the recorder, values decoded from JSON.
     session : dict of str to str
@@ -269,6 +282,10 @@ class Recording:
         self.state_channels = tuple(c["name"] for c in state)
         self.command_channels = tuple(c["name"] for c in command)
         self.units = {c["name"]: c["unit"] for c in (*state, *command)}
+        # Kept apart from ``units``: a sample channel may share a state channel's name (force_N).
+        samples = json.loads(session.get("sample_channels", "[]"))
+        self.sample_channels = tuple(c["name"] for c in samples)
+        self.sample_units = tuple(c["unit"] for c in samples)
         self.metadata = {k: json.loads(v) for k, v in head.metadata.get("rehab.metadata", {}).items()}
         self._channel_ids = {str(k): int(v) for k, v in json.loads(session.get("channel_ids", "{}")).items()}
         self._scan_info = _Scan()
@@ -279,7 +296,9 @@ class Recording:
 
         Parameters
         ----------
-        kind : {"state", "command", "emg"}
+        kind : {"state", "command", "emg", "samples"}
+            ``"samples"``: the device's DAQ sample blocks (``/raw/samples``),
+            EmgFrame like ``"emg"``'s but never mixed with them.
 
         Yields
         ------
@@ -304,6 +323,10 @@ class Recording:
                 continue
             if isinstance(frame, expected):
                 yield frame, raw
+
+    def sample_stream(self) -> SampleStream:
+        """The DAQ sample blocks joined into one array: :func:`sample_stream` of this recording."""
+        return sample_stream(self)
 
     def events(self) -> list[dict]:
         """Every recorded event, ordered by ``t_ns``.
@@ -340,8 +363,8 @@ class Recording:
         }
         sizes = {topic: layout.size(n) for topic, (layout, n, _, _) in streams.items()}
         events: list[dict] = []
-        emg = undecodable = 0
-        topics = {TOPICS["raw_state"], TOPICS["raw_command"], TOPICS["raw_emg"], TOPICS["events"]}
+        emg = samples = undecodable = 0
+        topics = {TOPICS["raw_state"], TOPICS["raw_command"], TOPICS["raw_emg"], TOPICS["raw_samples"], TOPICS["events"]}
         for topic, log_time, data in _scan(self.path, topics, self._scan_info, channel_ids=self._channel_ids):
             if topic == TOPICS["events"]:
                 try:
@@ -350,6 +373,8 @@ class Recording:
                     undecodable += 1
             elif topic == TOPICS["raw_emg"]:
                 emg += 1
+            elif topic == TOPICS["raw_samples"]:
+                samples += 1
             elif len(data) == sizes[topic]:
                 _, _, buffer, logs = streams[topic]
                 buffer += data
@@ -389,6 +414,7 @@ class Recording:
             matched_command=matched,
             commands_unmatched=unmatched,
             emg_frames=emg,
+            samples_frames=samples,
             undecodable=undecodable,
             events=events,
         )
@@ -509,7 +535,8 @@ class Recording:
             ``duration_s`` (first to last state frame); ``frames`` (state
             frames recorded), ``lost_frames`` (missing in sequence gaps),
             ``repeated_or_reordered_frames``; ``commands``,
-            ``commands_unmatched``; ``emg_frames``; ``undecodable_frames``;
+            ``commands_unmatched``; ``emg_frames``; ``samples_frames``
+            (blocks on ``/raw/samples``); ``undecodable_frames``;
             ``channels``: per state and command channel ``{"unit", "min",
             "max", "mean", "rms", "samples"}`` over its finite values (command
             channels over every command frame); ``tracking_error_rms_m`` and
@@ -555,6 +582,7 @@ class Recording:
             "commands": int(len(tb.command_seq)),
             "commands_unmatched": tb.commands_unmatched,
             "emg_frames": tb.emg_frames,
+            "samples_frames": tb.samples_frames,
             "undecodable_frames": tb.undecodable,
             "channels": channels,
             "tracking_error_rms_m": tracking_rms_m,
@@ -703,6 +731,172 @@ def open_recording(path: str | os.PathLike) -> Recording:
         The file is not a session recording of this format.
     """
     return Recording(path)
+
+
+@dataclass(frozen=True)
+class SampleStream:
+    """A recording's DAQ sample blocks (the device's ``samples`` topic) as one array.
+
+    Blocks are in sequence-number order (duplicates dropped) and joined end to
+    end, so that ``samples[:, k]`` is the ``k``-th sample received.  A lost
+    block is *not* bridged: it is counted in ``gaps``, and the join then
+    jumps at that block boundary (``block_start``/``seq`` say where; see
+    :meth:`longest_run`).  Anything that treats the array as evenly sampled
+    (an identification fit, a spectrum) must refuse a stream with
+    ``gaps > 0`` or take :meth:`longest_run`.
+
+    Attributes
+    ----------
+    samples : ndarray of float64, shape (n_channels, n_samples)
+        The channels in frame order, in their units (float32 on the wire,
+        widened here).
+    sample_rate_hz : float
+        The blocks' sampling rate (NaN when there are no blocks).
+    t_ns : ndarray of int64, shape (blocks,)
+        Each block's frame ``t_ns``: the sender's wall clock when it made the
+        block (about its last sample, not its first), ns since the Unix epoch.
+    seq : ndarray of int64, shape (blocks,)
+        Each block's sequence number, unwrapped past 2**32.
+    block_start : ndarray of int64, shape (blocks,)
+        Index in ``samples`` of each block's first sample.
+    gaps : int
+        Blocks missing between the first and the last one recorded (missing
+        sequence numbers; blocks before the first or after the last recorded
+        one are not counted).
+    blocks : int
+        Blocks in the stream.
+    duplicates : int
+        Blocks dropped because their sequence number was already in the stream.
+    channels, units : tuple of str
+        Channel names and units in frame order, as the recorder was given them
+        (empty when it was not, or when their count is not the blocks').
+    """
+
+    samples: np.ndarray
+    sample_rate_hz: float
+    t_ns: np.ndarray
+    seq: np.ndarray
+    block_start: np.ndarray
+    gaps: int
+    blocks: int
+    duplicates: int = 0
+    channels: tuple[str, ...] = ()
+    units: tuple[str, ...] = ()
+
+    @property
+    def n_samples(self) -> int:
+        """Samples per channel."""
+        return int(self.samples.shape[1])
+
+    def channel(self, name: str) -> np.ndarray:
+        """One channel's samples by name (raises ``KeyError`` when not named)."""
+        if name not in self.channels:
+            raise KeyError(f"no sample channel {name!r}; channels: {', '.join(self.channels) or 'not named'}")
+        return self.samples[self.channels.index(name)]
+
+    def longest_run(self) -> SampleStream:
+        """The longest stretch of consecutive blocks (most samples; the first on a tie), ``gaps == 0``.
+
+        Returns
+        -------
+        SampleStream
+            The whole stream when it has no gap.
+        """
+        if self.gaps == 0:
+            return self
+        breaks = np.flatnonzero(np.diff(self.seq) != 1) + 1  # first block of each run after the first
+        starts = np.concatenate(([0], breaks))
+        stops = np.concatenate((breaks, [self.blocks]))
+        edges = np.append(self.block_start, self.n_samples)  # block j is samples edges[j]:edges[j + 1]
+        lengths = edges[stops] - edges[starts]
+        i = int(np.argmax(lengths))  # argmax takes the first of equal maxima
+        a, b = int(starts[i]), int(stops[i])
+        s0, s1 = int(edges[a]), int(edges[b])
+        return SampleStream(
+            samples=self.samples[:, s0:s1],
+            sample_rate_hz=self.sample_rate_hz,
+            t_ns=self.t_ns[a:b],
+            seq=self.seq[a:b],
+            block_start=self.block_start[a:b] - s0,
+            gaps=0,
+            blocks=b - a,
+            duplicates=0,
+            channels=self.channels,
+            units=self.units,
+        )
+
+
+def sample_stream(recording: str | os.PathLike | Recording) -> SampleStream:
+    """Every DAQ sample block of a recording (``/raw/samples``) joined into one array.
+
+    Parameters
+    ----------
+    recording : str, os.PathLike or Recording
+        The recording's path, or the recording opened.
+
+    Returns
+    -------
+    SampleStream
+        All blocks in sequence order, lost blocks counted in ``gaps`` and not
+        bridged (see :class:`SampleStream`); an empty stream (``blocks == 0``,
+        ``samples`` of shape ``(len(channels), 0)``, NaN rate) when the
+        recording has none.
+
+    Raises
+    ------
+    RecordingError
+        If the file is not a session recording, or its blocks change channel
+        count or sampling rate (they are then not one stream).
+
+    Examples
+    --------
+    >>> stream = sample_stream("session.mcap")  # doctest: +SKIP
+    >>> if stream.gaps:  # doctest: +SKIP
+    ...     raise ValueError(f"{stream.gaps} sample blocks lost")
+    >>> force_N = stream.channel("force_N")  # doctest: +SKIP
+    """
+    rec = recording if isinstance(recording, Recording) else open_recording(recording)
+    seq_u32: list[int] = []
+    t_ns: list[int] = []
+    blocks: list[np.ndarray] = []
+    rate = n_channels = None
+    for frame, _raw in rec.frames("samples"):
+        shape = frame.samples.shape
+        if n_channels is None:
+            n_channels, rate = shape[0], float(frame.sample_rate_hz)
+        elif shape[0] != n_channels or float(frame.sample_rate_hz) != rate:
+            raise RecordingError(
+                f"{rec.path}: samples block {frame.seq} has {shape[0]} channels at {frame.sample_rate_hz:g} Hz, "
+                f"the first had {n_channels} at {rate:g} Hz"
+            )
+        seq_u32.append(frame.seq)
+        t_ns.append(frame.t_ns)
+        blocks.append(frame.samples)
+    named = rec.sample_channels if n_channels is None or len(rec.sample_channels) == n_channels else ()
+    units = rec.sample_units if named else ()
+    if not blocks:
+        empty = np.zeros(0, dtype=np.int64)
+        return SampleStream(np.zeros((len(named), 0)), math.nan, empty, empty, empty, 0, 0, 0, named, units)
+    seq = _unwrap_u32(np.array(seq_u32, dtype=np.int64))
+    order = np.argsort(seq, kind="stable")  # file order is arrival order; seq is the sender's
+    first = np.concatenate(([True], np.diff(seq[order]) != 0))
+    duplicates = int(np.count_nonzero(~first))
+    order = order[first]
+    seq = seq[order]
+    lengths = np.array([blocks[i].shape[1] for i in order], dtype=np.int64)
+    samples = np.concatenate([blocks[i] for i in order], axis=1).astype(np.float64)
+    return SampleStream(
+        samples=samples,
+        sample_rate_hz=rate,
+        t_ns=np.array(t_ns, dtype=np.int64)[order],
+        seq=seq,
+        block_start=np.concatenate(([0], np.cumsum(lengths)[:-1])).astype(np.int64),
+        gaps=int(np.sum(np.diff(seq) - 1)),
+        blocks=int(len(order)),
+        duplicates=duplicates,
+        channels=named,
+        units=units,
+    )
 
 
 def _cell(values: list) -> list:

@@ -15,11 +15,25 @@ topic              message encoding    content
                                        ``state_seq``, ``flags``, command channels
 ``/emg``           ``json``            ``seq``, ``t_ns``, ``sample_rate_hz``,
                                        ``channels[i].samples_V``
+``/samples``       ``json``            a block of the device's DAQ samples:
+                                       ``seq``, ``t_ns``, ``sample_rate_hz``,
+                                       ``channels[i].samples`` (and
+                                       ``channels[i].name``/``unit`` when the
+                                       recorder was given the channels)
 ``/events``        ``json``            ``kind``, ``t_ns`` and the event's fields
 ``/raw/state``     ``rehab-frame-v1``  the binary frame exactly as received
 ``/raw/command``   ``rehab-frame-v1``  the binary frame exactly as published
 ``/raw/emg``       ``rehab-frame-v1``  the binary frame exactly as received
+``/raw/samples``   ``rehab-frame-v1``  the binary frame exactly as received
 =================  ==================  =========================================
+
+``/samples`` is the device's ``samples`` topic (e.g. the pneumatic rig's
+1 kHz force and displacement in its identification set-up).  Its frames are
+:class:`~hardware.protocol.frames.EmgFrame` like EMG's (``n_channels x
+n_samples`` float32 on the wire), told apart by the topic they came on, not by
+their type; the channel order is the device info's ``samples.channels``,
+recorded in the raw channel's metadata and in ``rehab.session``
+(``sample_channels``, empty when not given).
 
 The JSON channels are what Foxglove (or any MCAP tool) plots without knowing
 our protocol; their JSON Schema (schema encoding ``jsonschema``) names every
@@ -34,13 +48,13 @@ little-endian header, ``SCHEMA_VERSION`` 1, float64 channels), so a recording
 read back gives the frames bit for bit, whatever JSON's float formatting or a
 viewer does.  ``rehab-frame-v1`` is our own message encoding, not one of
 MCAP's registered ones.  Its channels each have a schema record named
-``rehab.frame.v1.State`` / ``.Command`` / ``.Emg`` with the empty schema
+``rehab.frame.v1.State`` / ``.Command`` / ``.Emg`` (``/raw/samples`` too) with the empty schema
 encoding and no data (the layout is defined by ``hardware/protocol/frames.py``,
 not by the file); the channel metadata says the frame type, schema version and
 channels with units.  (Not schema id 0: Foxglove refuses a whole unindexed file
 with a schema-less channel.)
 
-MCAP times: ``log_time`` is when this side got (state, EMG) or sent (command)
+MCAP times: ``log_time`` is when this side got (state, EMG, samples) or sent (command)
 the frame, ``publish_time`` the frame's own ``t_ns`` (the sender's clock) and
 ``sequence`` its sequence number.  All times are ``time.time_ns()``
 nanoseconds since the Unix epoch.  Two metadata records, written before any
@@ -112,6 +126,8 @@ TOPICS = {
     "raw_state": "/raw/state",
     "raw_command": "/raw/command",
     "raw_emg": "/raw/emg",
+    "samples": "/samples",
+    "raw_samples": "/raw/samples",
 }
 # The kinds the session code emits; others are accepted and recorded as they are.
 EVENT_KINDS = ("start", "stop", "gain_change", "estop", "fault")
@@ -273,6 +289,38 @@ def _emg_schema() -> bytes:
     return _object_schema("rehab.Emg", "A block of EMG samples", props, list(props))
 
 
+def _samples_schema(channels: Sequence[tuple[str, str]]) -> bytes:
+    if channels:
+        order = "; ".join(f"[{i}] {n} in {u}" if u else f"[{i}] {n}" for i, (n, u) in enumerate(channels))
+        described = f"one entry per channel, in frame order: {order}"
+    else:  # no channel names given to the recorder: the device info's order
+        described = "one entry per channel, in the frame's (the device info's samples.channels) order"
+    props = {
+        "seq": _integer("samples frame sequence number (wraps at 2**32); a missing number is a lost block"),
+        "t_ns": _integer("sender wall clock when the block was made, ns since the Unix epoch", "ns"),
+        "sample_rate_hz": {"type": "number", "description": "sampling rate in Hz", "unit": "Hz"},
+        "channels": {
+            "type": "array",
+            "description": described,
+            "items": {
+                "type": "object",
+                "properties": {
+                    "name": {"type": "string", "description": "channel name (unit suffix); absent when not known"},
+                    "unit": {"type": "string", "description": "channel unit; absent when not known"},
+                    "samples": {
+                        "type": "array",
+                        "description": "the channel's samples in its unit, oldest first",
+                        "items": {"type": "number"},
+                    },
+                },
+                "required": ["samples"],
+                "additionalProperties": False,
+            },
+        },
+    }
+    return _object_schema("rehab.Samples", "A block of a device's DAQ samples", props, list(props))
+
+
 def _event_schema() -> bytes:
     props = {
         "kind": {
@@ -353,13 +401,21 @@ class SessionRecorder:
     write_json : bool
         Write the JSON channels.  False keeps only the raw frames (the
         benchmark's baseline); the reader needs only the raw channels.
+    sample_channels : FrameSchema or sequence of str or ChannelSpec, optional
+        The channels of the device's ``samples`` frames in frame order (the
+        device info's ``samples.channels``, with its ``units`` as
+        :class:`ChannelSpec` units or else from the names' suffixes).  They
+        name the JSON ``/samples`` entries; without them the entries are in
+        index order only.
 
     Attributes
     ----------
     counts : dict of str to int
         Messages written per stream, ``flushes``, and ``json_skipped``: frames
         given no JSON message (a channel count other than the declared one, an
-        EMG block with a NaN sample); their raw bytes are recorded all the same.
+        EMG or samples block with a NaN sample, a samples block whose channel
+        count is not that of ``sample_channels``); their raw bytes are
+        recorded all the same.
     """
 
     def __init__(
@@ -377,6 +433,7 @@ class SessionRecorder:
         compression: str = "zstd",
         fsync: bool = True,
         write_json: bool = True,
+        sample_channels: FrameSchema | Sequence[str | ChannelSpec] | None = None,
     ):
         if flush_interval_s <= 0:
             raise ValueError("flush_interval_s must be positive")
@@ -386,10 +443,11 @@ class SessionRecorder:
         self.device_kind = device_kind
         self.state_channels = channel_units(state_channels, STATE_SCHEMAS.get(device_kind))
         self.command_channels = channel_units(command_channels, COMMAND_SCHEMAS.get(device_kind))
+        self.sample_channels = channel_units(sample_channels) if sample_channels is not None else ()
         self.flush_interval_s = float(flush_interval_s)
         self.fsync = fsync
         self.write_json = write_json
-        self.counts = {"state": 0, "command": 0, "emg": 0, "events": 0, "json_skipped": 0, "flushes": 0}
+        self.counts = {"state": 0, "command": 0, "emg": 0, "samples": 0, "events": 0, "json_skipped": 0, "flushes": 0}
         self.closed = False
         self._n_state = len(self.state_channels)
         self._n_command = len(self.command_channels)
@@ -435,6 +493,7 @@ class SessionRecorder:
                 "device_kind": self.device_kind,
                 "state_channels": described(self.state_channels),
                 "command_channels": described(self.command_channels),
+                "sample_channels": described(self.sample_channels),
                 "frame_schema_version": str(SCHEMA_VERSION),
                 "raw_message_encoding": RAW_MESSAGE_ENCODING,
                 "json_channels": "true" if self.write_json else "false",
@@ -467,6 +526,8 @@ class SessionRecorder:
         self._raw_state = raw(TOPICS["raw_state"], "STATE", self.state_channels)
         self._raw_command = raw(TOPICS["raw_command"], "COMMAND", self.command_channels)
         self._raw_emg = raw(TOPICS["raw_emg"], "EMG", None)
+        # The samples topic carries EMG-type frames: frame type EMG, its own channel.
+        self._raw_samples = raw(TOPICS["raw_samples"], "EMG", self.sample_channels or None)
         if self.write_json:
             def jsonch(topic: str, name: str, schema: bytes) -> int:
                 return w.register_channel(topic, "json", w.register_schema(name, "jsonschema", schema))
@@ -476,6 +537,7 @@ class SessionRecorder:
                 TOPICS["command"], f"rehab.{kind}.Command", _command_schema(kind, self.command_channels)
             )
             self._json_emg = jsonch(TOPICS["emg"], "rehab.Emg", _emg_schema())
+            self._json_samples = jsonch(TOPICS["samples"], "rehab.Samples", _samples_schema(self.sample_channels))
         # Events have no raw form: the JSON channel is their only record.
         self._events = w.register_channel(
             TOPICS["events"], "json", w.register_schema("rehab.Event", "jsonschema", _event_schema())
@@ -484,11 +546,17 @@ class SessionRecorder:
             TOPICS["raw_state"]: self._raw_state,
             TOPICS["raw_command"]: self._raw_command,
             TOPICS["raw_emg"]: self._raw_emg,
+            TOPICS["raw_samples"]: self._raw_samples,
             TOPICS["events"]: self._events,
         }
         if self.write_json:
             self._channel_ids.update(
-                {TOPICS["state"]: self._json_state, TOPICS["command"]: self._json_command, TOPICS["emg"]: self._json_emg}
+                {
+                    TOPICS["state"]: self._json_state,
+                    TOPICS["command"]: self._json_command,
+                    TOPICS["emg"]: self._json_emg,
+                    TOPICS["samples"]: self._json_samples,
+                }
             )
 
     # -- frames ----------------------------------------------------------------
@@ -594,6 +662,46 @@ class SessionRecorder:
         if time.monotonic() >= self._next_flush:
             self._flush()
 
+    def samples(self, frame: EmgFrame, raw: bytes, t_ns: int) -> None:
+        """Record a block of the device's DAQ samples (its ``samples`` topic).
+
+        Parameters
+        ----------
+        frame : EmgFrame
+            The decoded block, ``(n_channels, n_samples)`` in the channels' units.
+        raw : bytes
+            The frame's bytes as received (kept unchanged).
+        t_ns : int
+            When it arrived, ``time.time_ns()``.
+        """
+        seq = frame.seq & _SEQ_MASK
+        if self.write_json:
+            data = self._samples_json(frame)
+            if data is not None:
+                self._writer.add_message(self._json_samples, t_ns, data, frame.t_ns, seq)
+        self._writer.add_message(self._raw_samples, t_ns, raw, frame.t_ns, seq)
+        self.counts["samples"] += 1
+        self._dirty = True
+        if time.monotonic() >= self._next_flush:
+            self._flush()
+
+    def _samples_json(self, frame: EmgFrame) -> bytes | None:
+        rows = frame.samples.tolist()
+        named = self.sample_channels
+        if named and len(rows) != len(named):
+            self.counts["json_skipped"] += 1  # not the declared channels: names would lie
+            return None
+        if named:
+            channels = [{"name": n, **({"unit": u} if u else {}), "samples": row} for (n, u), row in zip(named, rows)]
+        else:
+            channels = [{"samples": row} for row in rows]
+        record = {"seq": frame.seq, "t_ns": frame.t_ns, "sample_rate_hz": float(frame.sample_rate_hz), "channels": channels}
+        try:
+            return json.dumps(record, allow_nan=False, separators=(",", ":")).encode()
+        except ValueError:  # a NaN sample: no index-preserving JSON form; the raw frame has it
+            self.counts["json_skipped"] += 1
+            return None
+
     def event(self, kind: str, t_ns: int, **fields: Any) -> None:
         """Record an event and flush at once (events are rare and matter).
 
@@ -652,7 +760,7 @@ class SessionRecorder:
 
 
 _STOP = object()
-_KINDS = ("state", "command", "emg", "event")
+_KINDS = ("state", "command", "emg", "samples", "event")
 
 
 def _lower_own_priority() -> None:
@@ -724,7 +832,7 @@ class RecorderThread:
 
         Parameters
         ----------
-        kind : {"state", "command", "emg", "event"}
+        kind : {"state", "command", "emg", "samples", "event"}
             The :class:`SessionRecorder` method to call.
         *args, **fields
             Its arguments, e.g. ``submit("state", frame, raw, time.time_ns())``

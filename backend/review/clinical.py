@@ -292,9 +292,14 @@ def _pneumatic(w: _Window, meta: dict, mode: str, notes: list[str], **_: Any) ->
                           allowed=None if allowed is None else (allowed[0] * 1e3, allowed[1] * 1e3),
                           allowed_source="patient_limits")}
     effort = {"interaction_force": _effort(w.state["force_N"], "N", "N", "force_N: measured interaction force")}
-    x, x_c = w.paired("x_m", "x_c_m")
-    tracking = {"piston_position": _tracking((x - x_c) * 1e3, "mm", "mm",
-                                             "x_c_m: the admittance-shaped setpoint commanded for each state frame")}
+    if mode == "identification":
+        # Seed 003's set-up: x_m is the foot's displacement under a force reference, there is no position setpoint.
+        notes.append("an identification session: the rig applied a random force to the sole; no position to track")
+        tracking = {"piston_position": None}
+    else:
+        x, x_c = w.paired("x_m", "x_c_m")
+        tracking = {"piston_position": _tracking((x - x_c) * 1e3, "mm", "mm",
+                                                 "x_c_m: the admittance-shaped setpoint commanded for each state frame")}
     head = {
         "stroke_min_mm": rom["stroke"]["reached_min_mm"],
         "stroke_max_mm": rom["stroke"]["reached_max_mm"],
@@ -302,7 +307,7 @@ def _pneumatic(w: _Window, meta: dict, mode: str, notes: list[str], **_: Any) ->
         "stroke_span_of_planned_pct": rom["stroke"]["span_of_planned_pct"],
         "peak_interaction_force_N": effort["interaction_force"]["peak_abs_N"],
         "mean_abs_interaction_force_N": effort["interaction_force"]["mean_abs_N"],
-        "tracking_error_rms_mm": tracking["piston_position"]["rms_mm"],
+        "tracking_error_rms_mm": tracking["piston_position"]["rms_mm"] if tracking["piston_position"] else None,
     }
     return {"range_of_motion": rom, "effort": effort, "shares": None, "tracking": tracking, "headline": head}
 

@@ -12,3 +12,7 @@ class SessionError(Exception):
         super().__init__(message)
         self.status = status
         self.message = message
+
+    def __reduce__(self):
+        # Raised in compute workers too (backend.identification.device_run.plan_job): it must unpickle.
+        return (type(self), (self.status, self.message))

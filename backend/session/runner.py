@@ -133,6 +133,8 @@ class SessionRunner:
         self.device_id = device_id
         self.period_s = period_s
         self.law = law
+        # A law may mark its commands (the identification law's force references: CommandFlags.FORCE).
+        self._command_flags = int(getattr(law, "command_flags", 0))
         self.session_tag = zlib.crc32(session_id.encode())
         self.link_timeout_s = max(link_timeout_s, 5 * period_s)
         self.command_window_s = command_window_fraction * period_s
@@ -355,7 +357,7 @@ class SessionRunner:
         if clipped:
             self.stats.u_c_clipped += 1
         self._command_seq += 1
-        command = CommandFrame(self._command_seq, time.time_ns(), self.session_tag, frame.seq, 0, tuple(out))
+        command = CommandFrame(self._command_seq, time.time_ns(), self.session_tag, frame.seq, self._command_flags, tuple(out))
         self._last_command = command
         raw = encode(command)
         self._command_pub.put(raw)

@@ -27,8 +27,9 @@ __all__ = [
 Mode = Literal["passive", "active-assisted", "active-resistive"]
 # What a session can be: a mode a client asks for, the cable robot's calibration
 # manoeuvre (started by POST /api/patients/{id}/cable-calibrations, never by POST /api/sessions),
-# or the knee exoskeleton's EMG reference trial (POST /api/patients/{id}/emg-references).
-SessionMode = Literal["passive", "active-assisted", "active-resistive", "calibration", "emg-reference"]
+# the knee exoskeleton's EMG reference trial (POST /api/patients/{id}/emg-references), or one
+# configuration of the rig's identification run (POST /api/patients/{id}/identifications/device-run).
+SessionMode = Literal["passive", "active-assisted", "active-resistive", "calibration", "emg-reference", "identification"]
 
 
 class PneumaticGains(BaseModel):

@@ -314,6 +314,52 @@ class SessionManager:
         return self._launch(spec, record=record, info=info, kind=kind.name, law=law, settings=settings,
                             therapist_id=therapist_id)
 
+    def create_identification(self, *, patient_id: int, device_id: str, therapist_id: int, patient_limits: dict,
+                              plan_fn, seed: int, duration_s: float) -> Session:
+        """Start one configuration of a device identification run as a session (mode ``identification``).
+
+        ``plan_fn(info) -> IdentificationPlan`` checks and designs the
+        configuration's excitation (:func:`backend.session.kinds.identification.plan`,
+        the caller runs it where scipy may take its time). The rig is then put
+        in the configuration through its ``config`` queryable, and the session
+        plays the excitation as force references; the patient's limits apply
+        (access checked by the caller). It runs until the caller stops it.
+
+        Raises
+        ------
+        SessionError
+            404 unknown device, 409 offline, e-stopped, busy, not a pneumatic
+            rig with an identification set-up or refusing it, 422 what
+            :func:`~backend.session.kinds.identification.plan` refuses.
+        """
+        from backend.device.service import DeviceConfigError, configure_device
+        from backend.session.kinds import identification
+
+        record, info = self._device(device_id)
+        identification.check_device(info)
+        if record.busy_session_id is not None:  # checked again when claimed; first so the rig is not set up under a session
+            raise SessionError(409, f"device {device_id!r} is busy with session {record.busy_session_id}")
+        checked = plan_fn(info)
+        request = {"setup": "identification", "configuration": checked.configuration.label
+                   if checked.configuration.table1_index else "custom:" + ",".join(f"{a:g}" for a in checked.configuration.angles_deg),
+                   "force_gain": checked.force_loop["kp"]}
+        if "leg_geometry" in (info.get("config") or {}):
+            # A simulated rig: its simulated patient takes the treated patient's segments (a real rig has the leg).
+            request["leg_geometry"] = dict(checked.geometry)
+        try:
+            applied = configure_device(self._zenoh, site=self._devices.site, device_id=device_id, request=request,
+                                       what="the identification set-up")
+        except DeviceConfigError as exc:
+            raise SessionError(409, f"{exc}; nothing moved") from None
+        info = self._devices.refresh_info(device_id) or info
+        spec = SessionCreate.model_construct(
+            patient_id=patient_id, device_id=device_id, mode=identification.MODE, gains=None, trajectory=TrajectorySpec(),
+            assist=None, resist=None,
+        )
+        settings = {**checked.settings(seed=seed, duration_s=duration_s), "setup": applied}
+        return self._launch(spec, record=record, info=info, kind=identification.KIND, law=identification.law_of(checked),
+                            settings=settings, therapist_id=therapist_id)
+
     def _device(self, device_id: str):
         """The device's record and fresh info, or the SessionError that says why not."""
         record = self._devices.get(device_id)

@@ -192,6 +192,7 @@ class SessionProcess:
             device_kind=spec.device_info.get("kind", "pneumatic"),
             metadata=spec.metadata,
             zenoh_connect=spec.zenoh_connect,
+            samples_info=spec.device_info.get("samples"),  # names the DAQ blocks' channels (the rig's identification set-up)
             # No therapy goes on unrecorded: a recording that fails (a full disk) ends the session.
             on_failure=lambda reason: self.fault(f"recording failed: {reason}"),
         )

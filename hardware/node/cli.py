@@ -7,7 +7,7 @@ import logging
 import signal
 import threading
 
-from hardware.node.plant import CABLE_PERIOD_S, KNEE_EXO_PERIOD_S, make_plant
+from hardware.node.plant import CABLE_PERIOD_S, KNEE_EXO_PERIOD_S, make_plant, parse_leg_parameters
 from hardware.node.runtime import DeviceNode
 from hardware.profiles import load_rig_profile
 from hardware.protocol.keys import DEFAULT_SITE
@@ -38,6 +38,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default="none",
         help="pneumatic: voluntary force none | constant:N | sine:N:HZ; knee_exo: swing:W[:WEAKNESS] | relaxed; cable: effort | relaxed [none]",
     )
+    parser.add_argument(
+        "--leg", default=None, metavar="NAME=VALUE,...",
+        help="pneumatic only: the simulated patient's true 3-DOF leg in the identification set-up (seed 003),"
+             " e.g. K1=210,C2=18: any of K1 K2 K3 (N m/rad), C1 C2 C3 (N m s/rad), J1 J2 J3 (kg m^2),"
+             " positive; Table 3 nominal for the rest [Table 3 nominal]",
+    )
     parser.add_argument("--seed", type=int, default=0, help="sensor-noise seed [0]")
     parser.add_argument(
         "--cpu", default="auto",
@@ -64,8 +70,16 @@ def _cpu(value: str, name: str) -> int | None:
 def run(args: argparse.Namespace) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
     period_s = args.period_s or DEFAULT_PERIODS_S[args.kind]
+    leg = None
+    if getattr(args, "leg", None) is not None:
+        if args.kind != "pneumatic":
+            raise SystemExit(f"--leg: the 3-DOF leg is the pneumatic rig's (identification set-up), not the {args.kind}'s")
+        try:
+            leg = parse_leg_parameters(args.leg)
+        except ValueError as exc:
+            raise SystemExit(f"--leg: {exc}") from None
     profile = load_rig_profile(args.profile)
-    plant = make_plant(args.kind, period_s=period_s, profile=profile, patient=args.patient, seed=args.seed)
+    plant = make_plant(args.kind, period_s=period_s, profile=profile, patient=args.patient, seed=args.seed, leg=leg)
     config = make_config(mode=args.zenoh_mode, connect=args.connect or [DEFAULT_ROUTER_ENDPOINT])
     cpu = _cpu(args.cpu, f"{args.site}/{args.device_id}")
     if cpu is not None and not pin_process_to_cpu(cpu):

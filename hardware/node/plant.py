@@ -7,19 +7,25 @@ the protocol, the watchdog or the e-stop logic.
 
 from __future__ import annotations
 
-from dataclasses import asdict
+import math
+import threading
+from dataclasses import asdict, dataclass
 from typing import Protocol
 
 import numpy as np
 
+from hardware.plants.leg3dof import PARAMETER_NAMES, TABLE2_GEOMETRY, TABLE3_NOMINAL, LegGeometry, LegParameters
+from hardware.protocol.frames import CommandFlags
 from hardware.protocol.schemas import COMMAND_SCHEMAS, STATE_SCHEMAS, FrameSchema
 from hardware.sim.cable_robot import CableRobotConfig, CableRobotSimulator
 from hardware.sim.emg import CHANNELS as EMG_CHANNELS
+from hardware.sim.force_loop_rig import SAMPLE_CHANNELS, SAMPLE_UNITS, ForceLoopRig, ForceLoopRigConfig, parse_configuration
 from hardware.sim.knee_exo import Contraction, KneeExoSimConfig, KneeExoSimulator, PatientModel
 from hardware.sim.patient import VoluntaryForce
 from hardware.sim.pneumatic_rig import PneumaticRigConfig, PneumaticRigSimulator
 
-__all__ = ["Plant", "SimulatedPneumaticRig", "SimulatedKneeExo", "SimulatedCableRobot", "parse_knee_patient", "make_plant"]
+__all__ = ["Plant", "SimulatedPneumaticRig", "SimulatedKneeExo", "SimulatedCableRobot", "parse_knee_patient",
+           "parse_leg_parameters", "make_plant"]
 
 #: Control period of the cable robot: T of the paper's Table 4.
 CABLE_PERIOD_S = 0.01
@@ -48,32 +54,97 @@ class Plant(Protocol):
 
     def read(self) -> tuple[float, ...]: ...
 
-    def write(self, command: tuple[float, ...] | None) -> None:
-        """Apply a command's values, or ``None`` for the safe state."""
+    def write(self, command: tuple[float, ...] | None, flags: int = 0) -> None:
+        """Apply a command's values, or ``None`` for the safe state.
+
+        ``flags`` are the command frame's :class:`CommandFlags` (e.g. ``FORCE``:
+        the values are a force reference); a plant without modes ignores them.
+        """
 
     def advance(self, duration_s: float) -> None:
         """Let ``duration_s`` of physical time pass (a no-op for real hardware)."""
 
     # Optional: ``configure(request: dict) -> dict``, served on the node's ``config``
-    # queryable (a hint to a simulator, e.g. the cable robot's relaxed patient).
+    # queryable (a hint to a simulator, e.g. the cable robot's relaxed patient, or a
+    # set-up change such as the pneumatic rig's identification set-up).
+    # Optional: ``read_emg() -> (first_index, block)`` and ``emg_rate_hz`` (published on ``emg``),
+    # ``read_samples() -> (first_index, block)`` and ``samples_rate_hz`` (DAQ blocks, on ``samples``).
+
+
+#: The cylinder's force capacity at about 6 bar supply (seed 002: "up to 1100 N").
+PNEUMATIC_MAX_FORCE_N = 1100.0
+#: Chamber pressures reported in the identification set-up [Pa, absolute]: the
+#: force-loop model (:mod:`hardware.sim.force_loop_rig`) does not model them, so
+#: the state frame carries plausible constants (2 bar absolute in both chambers).
+IDENTIFICATION_PRESSURES_PA = (2.0e5, 2.0e5)
+#: The DAQ rate of the identification set-up [Hz].
+SAMPLES_RATE_HZ = 1000.0
+#: The largest inner force-loop gain a set-up takes (the backend checks stability).
+MAX_FORCE_GAIN = 50.0
+
+
+@dataclass(frozen=True)
+class _Identification:
+    """The identification set-up in use: its rig, what it answers, where its sample indices start."""
+
+    rig: ForceLoopRig
+    setup: dict
+    index_base: int
 
 
 class SimulatedPneumaticRig:
-    """The servo-pneumatic rig of seed 002 as a :class:`Plant`."""
+    """The servo-pneumatic rig of seed 002 as a :class:`Plant`, with seed 003's identification set-up.
+
+    Two set-ups, chosen with :meth:`configure` (the node's ``config`` queryable):
+
+    ``admittance`` (the start)
+        Seed 002: the cylinder under the 1-DOF leg impedance, a command's
+        ``u_c_N`` is the admittance controller's output (it stands for k*x_e).
+    ``identification``
+        Seed 003: the cylinder vertical under the sole of the nonlinear 3-DOF
+        leg (the simulated patient's true ``leg``, Table 2 geometry) in one of
+        Table 1's configurations, in force control
+        (:class:`~hardware.sim.force_loop_rig.ForceLoopRig`): a command with
+        :attr:`CommandFlags.FORCE` carries the force reference in ``u_c_N``
+        (``x_c_m`` is ignored). The DAQ samples the load cell and the foot
+        displacement at 1 kHz (:meth:`read_samples`).
+
+    A command in the wrong mode (no ``FORCE`` in the identification set-up, or
+    ``FORCE`` in the admittance one) is taken as the safe state and counted in
+    :attr:`wrong_mode_commands`: a controller that believes the rig is in
+    another set-up must not move it.
+
+    The state frame in the identification set-up: ``x_m`` = foot displacement
+    (m, up, measured), ``v_m_per_s`` = foot velocity, ``force_N`` = load cell,
+    ``p1_Pa``/``p2_Pa`` = :data:`IDENTIFICATION_PRESSURES_PA` (not modelled),
+    ``u_applied_N`` = the valves' force target; each clipped to its schema
+    range, as a sensor saturates at its span.
+    """
 
     kind = "pneumatic"
     state_schema = STATE_SCHEMAS["pneumatic"]
     command_schema = COMMAND_SCHEMAS["pneumatic"]
+    samples_rate_hz = SAMPLES_RATE_HZ
 
-    def __init__(self, config: PneumaticRigConfig, patient: VoluntaryForce | None = None):
+    def __init__(self, config: PneumaticRigConfig, patient: VoluntaryForce | None = None, leg: LegParameters = TABLE3_NOMINAL):
         self.sim = PneumaticRigSimulator(config, patient)
         self.config = config
+        self.patient = patient
+        self.leg = leg
+        self.wrong_mode_commands = 0
+        self._ident: _Identification | None = None  # replaced in one assignment (Zenoh's thread vs the loop's)
+        self._next_index = 0  # the sample index the next identification set-up starts at
+        self._commanded = False  # the last write was a command (a session drives the rig)
+        self._lock = threading.Lock()  # a set-up change against a write
+        # Clip ranges of the state channels (sensor spans), in schema order.
+        self._ranges = tuple((c.minimum, c.maximum) for c in self.state_schema.channels)
 
     def info(self) -> dict:
         c = self.config
         params = {k: v for k, v in asdict(c).items() if k != "geometry"}
         params["geometry"] = asdict(c.geometry)
         half = c.geometry.stroke_m / 2.0
+        ident = self._ident
         return {
             "kind": self.kind,
             "firmware": "sim-pneumatic-1",
@@ -83,19 +154,144 @@ class SimulatedPneumaticRig:
             "patient_model": asdict(self.sim.patient),
             "hard_limits": {
                 "x_m": [-half, half],
-                "force_N": [-1100.0, 1100.0],
+                "force_N": [-PNEUMATIC_MAX_FORCE_N, PNEUMATIC_MAX_FORCE_N],
                 "u_c_N": [-20000.0, 20000.0],
             },
+            "setup": {"name": "admittance"} if ident is None else dict(ident.setup),
+            "config": {"setup": ["admittance", "identification"], "leg_geometry": ["simulated patient"]},
+            "samples": {"channels": list(SAMPLE_CHANNELS), "units": list(SAMPLE_UNITS), "sample_rate_hz": self.samples_rate_hz},
+            # The simulated patient's true 3-DOF leg (a real rig cannot know it): for checking a fit.
+            "leg_model": self.leg.as_dict(),
+            "leg_model_source": "simulated truth",
+            # The simulated leg's segments: Table 2's until a set-up's leg_geometry hint says otherwise.
+            "leg_geometry": asdict(TABLE2_GEOMETRY if ident is None else ident.rig.config.geometry),
         }
 
-    def read(self) -> tuple[float, ...]:
-        return self.sim.measure()
+    def configure(self, request: dict) -> dict:
+        """Change the set-up (see the class); returns the set-up applied.
 
-    def write(self, command: tuple[float, ...] | None) -> None:
-        self.sim.apply(None if command is None else command[0])
+        Parameters
+        ----------
+        request : dict
+            ``{"setup": "identification", "configuration": "1"|"2"|"3"|"4"|"custom:th1,th2,th3",
+            "force_gain": kp}`` (kp finite, 0 <= kp <= 50) builds the force-loop
+            rig in that pose, the leg at rest at its equilibrium;
+            ``{"setup": "admittance"}`` goes back to seed 002's set-up.
+
+        Returns
+        -------
+        dict
+            ``{"setup": "identification", "configuration": label, "angles_deg": [3],
+            "force_loop": ForceLoopRig.force_loop_parameters()}`` or ``{"setup": "admittance"}``.
+
+        Raises
+        ------
+        ValueError
+            Any other request, a bad configuration or gain, or a change while a
+            session drives the rig (the last write was a command).
+        """
+        if not isinstance(request, dict) or request.get("setup") not in ("admittance", "identification"):
+            raise ValueError(f"the pneumatic rig's config takes {{'setup': 'admittance'}} or {{'setup': 'identification', "
+                             f"'configuration': ..., 'force_gain': kp}}, got {request!r}")
+        self._refuse_while_commanded()
+        if request["setup"] == "admittance":
+            if set(request) != {"setup"}:
+                raise ValueError(f"the admittance set-up takes no other keys, got {sorted(set(request) - {'setup'})}")
+            with self._lock:
+                self._refuse_while_commanded()
+                if self._ident is not None:
+                    self._leave_identification()
+                    self.sim = PneumaticRigSimulator(self.config, self.patient)  # re-mounted: at rest
+            return {"setup": "admittance"}
+        extra = set(request) - {"setup", "configuration", "force_gain", "leg_geometry"}
+        if extra or "configuration" not in request or "force_gain" not in request:
+            raise ValueError(f"the identification set-up takes 'configuration', 'force_gain' and optionally "
+                             f"'leg_geometry', got {sorted(request)}")
+        geometry = TABLE2_GEOMETRY
+        if "leg_geometry" in request:
+            # A simulator's hint (as the cable robot's relax hint): the simulated patient gets the
+            # treated patient's segments, so the fit's known part is the truth's. A real rig has the
+            # patient's own leg and declares no such key.
+            try:
+                geometry = LegGeometry(**{k: float(v) for k, v in dict(request["leg_geometry"]).items()})
+            except (TypeError, ValueError) as exc:
+                raise ValueError(f"leg_geometry: {exc}") from None
+        label, angles_deg = parse_configuration(request["configuration"])
+        kp = request["force_gain"]
+        if isinstance(kp, bool) or not isinstance(kp, (int, float)) or not math.isfinite(kp) or not 0.0 <= kp <= MAX_FORCE_GAIN:
+            raise ValueError(f"force_gain must be a finite number within [0, {MAX_FORCE_GAIN:g}], got {kp!r}")
+        c = self.config
+        rig = ForceLoopRig(ForceLoopRigConfig(
+            pose_rad=tuple(math.radians(a) for a in angles_deg), params=self.leg, geometry=geometry,
+            force_gain=float(kp), tau_a_s=c.tau_a_s, air_stiffness_N_per_m=c.nominal_stiffness_N_per_m,
+            period_s=c.period_s, substep_s=1.0 / SAMPLES_RATE_HZ, max_force_N=PNEUMATIC_MAX_FORCE_N,
+            force_noise_std_N=c.force_noise_N, displacement_noise_std_m=c.position_noise_m, seed=c.seed,
+        ))
+        setup = {"setup": "identification", "configuration": label, "angles_deg": list(angles_deg),
+                 "force_loop": rig.force_loop_parameters(), "leg_geometry": asdict(geometry)}
+        with self._lock:
+            self._refuse_while_commanded()
+            if self._ident is not None:
+                self._leave_identification()
+            info_setup = {"name": "identification", "configuration": label, "angles_deg": list(angles_deg),
+                          "force_loop": rig.force_loop_parameters()}
+            self._ident = _Identification(rig, info_setup, self._next_index)
+        return setup
+
+    def _refuse_while_commanded(self) -> None:
+        if self._commanded:
+            raise ValueError("a session is driving the rig: release it (safe state) before changing the set-up")
+
+    def _leave_identification(self) -> None:
+        # Sample indices go on from where the set-up left them (monotonic for the plant's life).
+        ident, self._ident = self._ident, None
+        self._next_index = ident.index_base + ident.rig.samples_produced
+
+    def read(self) -> tuple[float, ...]:
+        ident = self._ident
+        if ident is None:
+            return self.sim.measure()
+        d, v, force, target = ident.rig.measure()
+        values = (d, v, force, *IDENTIFICATION_PRESSURES_PA, target)
+        return tuple(min(max(x, lo), hi) for x, (lo, hi) in zip(values, self._ranges))
+
+    def write(self, command: tuple[float, ...] | None, flags: int = 0) -> None:
+        with self._lock:
+            self._commanded = command is not None
+            ident = self._ident
+            if command is not None and bool(flags & CommandFlags.FORCE) != (ident is not None):
+                self.wrong_mode_commands += 1
+                command = None
+            value = None if command is None else command[0]
+            if ident is None:
+                self.sim.apply(value)
+            else:
+                ident.rig.apply(value)
 
     def advance(self, duration_s: float) -> None:
-        self.sim.advance(duration_s)
+        ident = self._ident
+        if ident is None:
+            self.sim.advance(duration_s)
+        else:
+            ident.rig.advance(duration_s)
+
+    def read_samples(self) -> tuple[int, np.ndarray]:
+        """The DAQ samples since the last call (identification set-up; empty otherwise).
+
+        Returns
+        -------
+        first_sample_index : int
+            Index of the block's first sample, counted over the plant's life
+            (a set-up change leaves a jump over the samples nobody read).
+        block : ndarray, shape (2, n)
+            Load-cell force [N] and foot displacement [m] at :attr:`samples_rate_hz`;
+            ``(2, 0)`` in the admittance set-up.
+        """
+        ident = self._ident
+        if ident is None:
+            return self._next_index, np.zeros((2, 0))
+        first, block = ident.rig.read_samples()
+        return ident.index_base + first, block
 
 
 class SimulatedKneeExo:
@@ -165,7 +361,7 @@ class SimulatedKneeExo:
     def read(self) -> tuple[float, ...]:
         return tuple(self.sim.measure())
 
-    def write(self, command: tuple[float, ...] | None) -> None:
+    def write(self, command: tuple[float, ...] | None, flags: int = 0) -> None:
         commanded = command is not None
         if commanded != self._commanded:
             self._commanded = commanded
@@ -236,7 +432,7 @@ class SimulatedCableRobot:
     def read(self) -> tuple[float, ...]:
         return tuple(self.sim.measure())
 
-    def write(self, command: tuple[float, ...] | None) -> None:
+    def write(self, command: tuple[float, ...] | None, flags: int = 0) -> None:
         if self.patient == "effort" and (command is not None) != self._effort:
             self._effort = command is not None
             if self._effort:
@@ -278,7 +474,45 @@ def parse_knee_patient(text: str) -> PatientModel:
     raise ValueError(f"bad knee-exo patient {text!r}: use swing:W[:WEAKNESS] or relaxed")
 
 
-def make_plant(kind: str, *, period_s: float, profile: dict | None = None, patient: str = "none", seed: int = 0) -> Plant:
+def parse_leg_parameters(text: str) -> LegParameters:
+    """The simulated patient's 3-DOF leg from the command line: ``K1=210,C2=18,...``.
+
+    Any of the 9 parameters (K1 K2 K3 [N m/rad], C1 C2 C3 [N m s/rad],
+    J1 J2 J3 [kg m^2]), each at most once; Table 3's nominal values for the rest.
+
+    Raises
+    ------
+    ValueError
+        An unknown name, a repeated one, or a value that is not a positive finite number.
+
+    Examples
+    --------
+    >>> leg = parse_leg_parameters("K1=210, C2=18")
+    >>> leg.K1, leg.C2, leg.K2 == TABLE3_NOMINAL.K2
+    (210.0, 18.0, True)
+    """
+    values = TABLE3_NOMINAL.as_dict()
+    seen: set[str] = set()
+    for item in text.split(","):
+        name, sep, raw = item.partition("=")
+        name = name.strip()
+        if not sep or name not in PARAMETER_NAMES:
+            raise ValueError(f"bad leg parameter {item.strip()!r}: use NAME=VALUE with NAME one of {' '.join(PARAMETER_NAMES)}")
+        if name in seen:
+            raise ValueError(f"leg parameter {name} given twice")
+        seen.add(name)
+        try:
+            value = float(raw)
+        except ValueError:
+            value = math.nan
+        if not (math.isfinite(value) and value > 0):
+            raise ValueError(f"leg parameter {name}={raw.strip()!r}: must be a positive number")
+        values[name] = value
+    return LegParameters(**values)
+
+
+def make_plant(kind: str, *, period_s: float, profile: dict | None = None, patient: str = "none", seed: int = 0,
+               leg: LegParameters | None = None) -> Plant:
     """Build the simulated plant of a device kind.
 
     Parameters
@@ -294,7 +528,12 @@ def make_plant(kind: str, *, period_s: float, profile: dict | None = None, patie
         (:meth:`VoluntaryForce.parse`), for the knee exoskeleton
         :func:`parse_knee_patient` (``none`` means ``swing:3.8``), for the cable
         robot ``effort`` (``none``) or ``relaxed``.
+    leg : LegParameters, optional
+        The pneumatic rig's simulated patient's 3-DOF leg in the identification
+        set-up [Table 3 nominal]; refused for the other kinds.
     """
+    if leg is not None and kind != "pneumatic":
+        raise ValueError(f"a 3-DOF leg is the pneumatic rig's (identification set-up), not the {kind}'s")
     if kind == "cable":
         return SimulatedCableRobot(CableRobotConfig(period_s=period_s, seed=seed), "effort" if patient == "none" else patient)
     if kind == "knee_exo":
@@ -303,4 +542,4 @@ def make_plant(kind: str, *, period_s: float, profile: dict | None = None, patie
     if kind != "pneumatic":
         raise ValueError(f"no simulator for device kind {kind!r} yet")
     config = PneumaticRigConfig.from_profile(profile or "seed-002", period_s=period_s, seed=seed)
-    return SimulatedPneumaticRig(config, VoluntaryForce.parse(patient))
+    return SimulatedPneumaticRig(config, VoluntaryForce.parse(patient), leg or TABLE3_NOMINAL)

@@ -11,8 +11,12 @@ One node serves one device.  Each control period it
    kind's watchdog time (:mod:`hardware.node.watchdog`, timed from the last
    command's arrival, so the safe state follows it by exactly that long, not
    by that many ticks plus a waiting window);
-4. lets the plant advance one period and sleeps to the next deadline of a
-   monotonic clock.
+4. lets the plant advance one period, publishes the blocks of its faster
+   samples (EMG on ``emg``, a DAQ's on ``samples``) when it has them, and
+   sleeps to the next deadline of a monotonic clock.
+
+A command's flags go to the plant with its values (``CommandFlags.FORCE``: the
+pneumatic rig's force reference in its identification set-up).
 
 The watchdog lives here, not in the backend: a dead backend, a lost link or a
 stuck controller all end in the safe state without anyone's help.
@@ -72,6 +76,9 @@ EVENTS_KEPT = 1000
 
 #: Length of the EMG blocks a node publishes [s].
 EMG_BLOCK_S = 0.02
+#: Length of the DAQ sample blocks a node publishes on ``samples`` [s] (the
+#: pneumatic rig's 16 ms period: one block of 16 samples a period).
+SAMPLES_BLOCK_S = 0.02
 
 
 @dataclass
@@ -188,6 +195,10 @@ class DeviceNode:
         # tens of milliseconds, on their own key so the control loop never waits.
         self._emg_pub = s.declare_publisher(key("emg")) if hasattr(self.plant, "read_emg") else None
         self._emg_seq = 0
+        # DAQ samples faster than the period (the pneumatic rig's 1 kHz identification
+        # data): blocks on their own key, as the EMG's.
+        self._samples_pub = s.declare_publisher(key("samples")) if hasattr(self.plant, "read_samples") else None
+        self._samples_seq = 0
         # Everything allocated so far lives as long as the node: keep it out of the
         # collector's passes, whose pauses would otherwise cost periods at 1 kHz.
         gc.collect()
@@ -348,6 +359,12 @@ class DeviceNode:
             self._emg_seq = (self._emg_seq + 1) & 0xFFFFFFFF
             self._emg_pub.put(encode(EmgFrame(self._emg_seq, time.time_ns(), self.plant.emg_rate_hz, block)))
 
+    def _publish_samples(self) -> None:
+        _first, block = self.plant.read_samples()
+        if block.shape[1]:
+            self._samples_seq = (self._samples_seq + 1) & 0xFFFFFFFF
+            self._samples_pub.put(encode(EmgFrame(self._samples_seq, time.time_ns(), self.plant.samples_rate_hz, block)))
+
     def _device_time_s(self, now: float) -> float:
         """Device time at monotonic ``now`` [s] (the caller holds the lock)."""
         if self._tick_start is None:
@@ -358,6 +375,7 @@ class DeviceNode:
     def _run(self) -> None:
         self.status.realtime = realtime = make_current_thread_realtime()
         self._emg_every = _emg_block_periods(self.period_s)
+        self._samples_every = _block_periods(SAMPLES_BLOCK_S, self.period_s)
         period = self.period_s
         watchdog_s = self.watchdog_s
         next_deadline = time.monotonic()
@@ -404,6 +422,7 @@ class DeviceNode:
                     st.events.append((now, "safe_state"))
                 st.safe_state = safe
                 command = None if safe else self._latest_command.values
+                command_flags = 0 if safe else self._latest_command.flags
                 if command is not None:
                     st.commands_applied += 1
                 st.ticks += 1
@@ -422,7 +441,7 @@ class DeviceNode:
                 # The owner is gone: the next session numbers its commands from 1 again,
                 # which the old sequence would reject as reordered for as many periods.
                 self.command_validator.reset_sequence()
-            self.plant.write(command)
+            self.plant.write(command, command_flags)
             # The frames of this period are out and in. A simulator's physics (the knee's
             # takes about a millisecond) runs below every loop and Zenoh thread, so that it
             # never holds another session's frames: the CPU is shared with them (hardware.realtime).
@@ -430,6 +449,8 @@ class DeviceNode:
             self.plant.advance(period)
             if self._emg_pub is not None and self.status.ticks % self._emg_every == 0:
                 self._publish_emg()
+            if self._samples_pub is not None and self.status.ticks % self._samples_every == 0:
+                self._publish_samples()
             if lowered:
                 make_current_thread_realtime(LOOP_PRIORITY)
             next_deadline += period
@@ -444,7 +465,11 @@ class DeviceNode:
 
 
 def _emg_block_periods(period_s: float) -> int:
-    return max(1, round(EMG_BLOCK_S / period_s))
+    return _block_periods(EMG_BLOCK_S, period_s)
+
+
+def _block_periods(block_s: float, period_s: float) -> int:
+    return max(1, round(block_s / period_s))
 
 
 def trigger_estop_payload(seq: int = 1, source_tag: int = 0) -> bytes:

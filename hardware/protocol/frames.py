@@ -83,6 +83,10 @@ class CommandFlags(enum.IntFlag):
     # The session has ended: go to the safe state now and let the device go,
     # instead of waiting for the watchdog (a normal end, not a fault).
     RELEASE = 1
+    # The command's first value (u_c_N) is a force reference [N, positive up, on
+    # the sole] for the device's inner force loop (the pneumatic rig's
+    # identification set-up, seed 003), not the admittance output of seed 002.
+    FORCE = 2
 
 
 class EstopAction(enum.IntEnum):
@@ -121,7 +125,13 @@ class CommandFrame:
 
 @dataclass(frozen=True, slots=True)
 class EmgFrame:
-    """A block of EMG samples, shape ``(n_channels, n_samples)``, in volts."""
+    """A generic block of a device's samples, shape ``(n_channels, n_samples)``, float32 on the wire.
+
+    Named after its first use, EMG (in volts, on a device's ``emg`` key); a
+    device's DAQ blocks on its ``samples`` key use it too (the pneumatic rig's
+    identification set-up: force [N] and foot displacement [m] at 1 kHz).  The
+    channels and units are the device info's, not the frame's.
+    """
 
     seq: int
     t_ns: int

@@ -20,7 +20,10 @@ __all__ = [
 
 DEFAULT_SITE = "demo"
 
-DEVICE_TOPICS = ("alive", "info", "state", "emg", "command", "estop", "config")
+# ``samples``: a device's DAQ blocks at its own sampling rate (faster than the
+# control period), encoded as EmgFrame (n_channels, n_samples); the channels are
+# named in the device info's "samples" entry.
+DEVICE_TOPICS = ("alive", "info", "state", "emg", "samples", "command", "estop", "config")
 
 # Zenoh reserves '*', '$', '?', '#' and '/' in key expressions; ids stay plain.
 _NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")

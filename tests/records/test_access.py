@@ -39,6 +39,7 @@ POLICY: dict[tuple[str, str], set[str] | None] = {
     ("GET", "/api/patients/{patient_id}/progress"): ALL,
     ("POST", "/api/patients/{patient_id}/identifications"): CARERS,
     ("POST", "/api/patients/{patient_id}/identifications/rig-run"): CARERS,
+    ("POST", "/api/patients/{patient_id}/identifications/device-run"): CARERS,
     ("GET", "/api/patients/{patient_id}/identifications"): ALL,
     ("GET", "/api/identifications/{identification_id}"): ALL,
     ("POST", "/api/patients/{patient_id}/cable-calibrations"): CARERS,

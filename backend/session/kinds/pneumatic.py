@@ -73,6 +73,9 @@ def build(ctx: KindContext, spec: SessionCreate, *, info: dict, patient_limits: 
     (:func:`backend.identification.service.latest_leg`): the gains are checked
     against it within +-2 standard errors, or against the rig profile's leg.
     """
+    if (info.get("setup") or {}).get("name") == "identification":
+        raise SessionError(409, "the rig is set up for identification (the cylinder on the sole of the leg); "
+                                "an admittance session needs the seed-002 set-up: finish or stop the identification run first")
     limits = effective_limits(device_info=info, patient_limits=patient_limits)
     t = spec.trajectory
     check_stable(ctx, spec, simulated=bool(info.get("simulated")), leg=patient_leg)
@@ -116,6 +119,7 @@ KIND = DeviceKind(
     default_settings=False,
     build=build,
     stored=lambda settings: settings["gains"],
-    read_stored=lambda column: {"gains": column},
+    # An identification session (backend.session.kinds.identification) keeps its force gain there, not admittance gains.
+    read_stored=lambda column: {"gains": None if "identification" in (column or {}) else column},
     check_live_gains=check_live_gains,
 )

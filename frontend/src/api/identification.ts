@@ -80,6 +80,8 @@ export interface IdentificationResult {
   foot_model?: Record<string, FootModel>;
   prior?: { inertia_kg_m2: number[]; rel_std: number; source: string } | null;
   rig?: RigProtocol;
+  /** Identifications of source `device`: the run on the pneumatic rig. */
+  device?: DeviceRunInfo;
   converged?: boolean;
 }
 
@@ -95,11 +97,51 @@ export interface RunProgress {
   record: number;
   records: number;
   configuration: string | null;
-  stage: 'queued' | 'exciting' | 'fitting' | 'done';
+  /** `setting-up`: a device run putting the rig in the configuration and designing the excitation. */
+  stage: 'queued' | 'setting-up' | 'exciting' | 'fitting' | 'done';
   fraction: number;
   overall: number;
   live: LiveSamples | null;
   suggestion?: string;
+  /** Device run: the current configuration's angles (θ1, θ2, θ3) [deg]. */
+  angles_deg?: number[];
+  /** Device run: the current configuration's session (null while setting up). */
+  session_id?: string | null;
+  session_ids?: string[];
+  /** Device run: the pooled fit so far, one entry per finished record, in run order. */
+  fits?: DeviceQuality[];
+  fitted_records?: number;
+}
+
+/** A device run's fit quality of one record (pooled fit). */
+export interface DeviceQuality {
+  configuration: string;
+  /** Simulated output's NRMSE fit [%]; null when the record has no spread. */
+  fit_percent: number | null;
+  simulation_rms_m: number;
+  rms_residual_m: number;
+  validation_rms_m: number | null;
+  n_samples: number;
+  session_id?: string;
+}
+
+export interface DeviceSuggestion {
+  configuration: string;
+  predicted_worst_rel_std?: number | null;
+  worst_parameter?: string | null;
+}
+
+/** `result.device` of an identification of source `device`. */
+export interface DeviceRunInfo {
+  device_id: string;
+  configurations: string[];
+  session_ids: string[];
+  duration_s: number;
+  seed: number;
+  force_gain: number;
+  period_s: number | null;
+  quality: DeviceQuality[];
+  suggestion: DeviceSuggestion | null;
 }
 
 export interface Identification {
@@ -108,18 +150,34 @@ export interface Identification {
   created_by: number;
   created_at: string;
   finished_at: string | null;
-  source: 'upload' | 'rig' | string;
+  /** `device`: run on a pneumatic rig over Zenoh; `rig`: the simulated rig; `upload`: records sent as CSV. */
+  source: 'upload' | 'rig' | 'device' | string;
   status: 'running' | 'done' | 'failed';
   error: string | null;
   configurations: string[];
   result: IdentificationResult | null;
   progress?: RunProgress | null;
+  /** Device run: its sessions (mode identification), one per configuration, as they start. */
+  session_ids?: string[] | null;
+  /** Once done: the result's parameters. */
+  parameters?: Record<ParameterName, ParameterEstimate> | null;
 }
 
 export interface RigRunRequest {
   /** Omitted: start in configuration 2 and follow the suggestions (4 records). */
   configurations?: string[];
   duration_s: number;
+}
+
+export interface DeviceRunRequest {
+  device_id: string;
+  /** Table 1 configurations 1-4, in the order run (default 1-4). */
+  configurations?: number[];
+  /** Excitation per configuration [s], 5-60 (default 20). */
+  duration_s?: number;
+  /** Force-loop gain kp, 0-50 (default 10). */
+  force_gain?: number;
+  seed?: number;
 }
 
 export interface UploadRequest {
@@ -133,6 +191,16 @@ export const identifications = {
     request<Identification>(`/api/identifications/${enc(id)}`, { signal, background }),
   startRigRun: (patientId: number, body: RigRunRequest) =>
     request<Identification>(`/api/patients/${enc(patientId)}/identifications/rig-run`, { method: 'POST', body }),
+  /**
+   * Start seed 003's protocol on a pneumatic rig. The server checks every
+   * configuration's excitation (compute pool) before answering: give it time.
+   */
+  startDeviceRun: (patientId: number, body: DeviceRunRequest) =>
+    request<Identification>(`/api/patients/${enc(patientId)}/identifications/device-run`, {
+      method: 'POST',
+      body,
+      timeoutMs: 60_000,
+    }),
   /** Several MB of CSV: give it longer than the default 8 s. */
   upload: (patientId: number, body: UploadRequest) =>
     request<Identification>(`/api/patients/${enc(patientId)}/identifications`, { method: 'POST', body, timeoutMs: 60_000 }),

@@ -155,6 +155,7 @@ export function historyRange(points: HistoryPoint[]): [number, number] {
 
 const STAGE: Record<RunProgress['stage'], string> = {
   queued: 'waiting for a computation worker',
+  'setting-up': 'setting up the configuration',
   exciting: 'exciting and recording',
   fitting: 'fitting all records so far',
   done: 'done',

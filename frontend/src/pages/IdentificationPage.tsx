@@ -6,12 +6,16 @@ import { patients } from '../api/records';
 import { useUser } from '../auth/AuthContext';
 import { canStartSessions } from '../auth/roles';
 import { Alert, Card } from '../components/Card';
+import { DeviceRunCard } from '../components/identification/DeviceRunCard';
+import { DeviceRunProgress } from '../components/identification/DeviceRunProgress';
+import { DeviceRunDone, DeviceRunFailed } from '../components/identification/DeviceRunResult';
 import { EquivalentTable, FitSummary, FootModelTable, RecordFits } from '../components/identification/FitResult';
 import { HistoryChart } from '../components/identification/HistoryChart';
 import { ParameterTable } from '../components/identification/ParameterTable';
 import { RigRunForm, UploadForm } from '../components/identification/RunForms';
 import { RunProgress } from '../components/identification/RunProgress';
 import { StatusBadge, type Tone } from '../components/StatusBadge';
+import { sourceLabel } from '../lib/deviceRun';
 import { formatDateTime } from '../lib/format';
 import { useLoad } from '../lib/useLoad';
 import '../styles/identification.css';
@@ -59,9 +63,10 @@ function statusTone(status: string): Tone {
   return status === 'done' ? 'ok' : status === 'failed' ? 'danger' : 'neutral';
 }
 
-function Selected({ row }: { row: Identification }) {
+function Selected({ row, progressAbove }: { row: Identification; progressAbove: boolean }) {
   const result = row.result;
   const rig = result?.rig;
+  const device = row.source === 'device';
   return (
     <div data-testid="ident-selected" data-status={row.status} data-id={row.id}>
       <dl className="kv-inline">
@@ -77,19 +82,28 @@ function Selected({ row }: { row: Identification }) {
         </div>
         <div>
           <dt>Source</dt>
-          <dd>{row.source === 'rig' ? 'simulated rig' : 'uploaded records'}</dd>
+          <dd data-testid="ident-source">{row.source === 'upload' ? 'uploaded records' : sourceLabel(row)}</dd>
         </div>
         <div>
           <dt>Configurations</dt>
           <dd data-testid="ident-configurations">{row.configurations.join(', ') || '—'}</dd>
         </div>
       </dl>
-      {row.status === 'running' && <RunProgress row={row} />}
+      {row.status === 'running' && !device && <RunProgress row={row} />}
+      {row.status === 'running' && device && (progressAbove ? (
+        <p className="muted" data-testid="ident-running-above">
+          Running on the rig: follow the steps in “Identify on the rig” above. The result shows here when the last
+          configuration is fitted.
+        </p>
+      ) : (
+        <DeviceRunProgress row={row} simulated={false} />
+      ))}
       {row.status === 'failed' && (
         <Alert tone="danger" title="The identification failed" testId="ident-failed">
           {row.error}
         </Alert>
       )}
+      {row.status === 'failed' && device && <DeviceRunFailed row={row} />}
       {row.status === 'done' && result && (
         <div data-testid="ident-result">
           <FitSummary result={result} />
@@ -102,6 +116,7 @@ function Selected({ row }: { row: Identification }) {
           )}
           <h3>Joint parameters</h3>
           <ParameterTable result={result} />
+          {device && <DeviceRunDone row={row} />}
           {result.equivalent_by_configuration && <EquivalentTable rows={result.equivalent_by_configuration} />}
           <FootModelTable result={result} />
           {rig && rig.suggestions.length > 0 && (
@@ -138,6 +153,9 @@ export function IdentificationPage() {
   const selected = useIdentification(selectedId, history.reload);
   const select = (id: number) => setSearch({ id: String(id) }, { replace: false });
   const running = selected.row?.status === 'running';
+  const deviceRun = selected.row?.source === 'device' ? selected.row : null;
+  const otherDeviceRun =
+    history.data?.find((r) => r.source === 'device' && r.status === 'running' && r.id !== selectedId) ?? null;
 
   if (!patient.data) {
     if (patient.error) {
@@ -168,21 +186,25 @@ export function IdentificationPage() {
         </span>
       </div>
       {canStartSessions(user) ? (
-        <div className="grid-2 ident-grid">
-          <Card title="Run on the simulated rig">
-            <RigRunForm patientId={p.id} disabled={running} onStarted={onStarted} />
-          </Card>
-          <Card title="Upload recorded records">
-            <UploadForm patientId={p.id} disabled={running} onStarted={onStarted} />
-          </Card>
-        </div>
+        <>
+          <DeviceRunCard patientId={p.id} run={deviceRun} otherRun={otherDeviceRun} disabled={running && !deviceRun}
+            onStarted={onStarted} onFollow={select} />
+          <div className="grid-2 ident-grid">
+            <Card title="Run on the simulated rig">
+              <RigRunForm patientId={p.id} disabled={running} onStarted={onStarted} />
+            </Card>
+            <Card title="Upload recorded records">
+              <UploadForm patientId={p.id} disabled={running} onStarted={onStarted} />
+            </Card>
+          </div>
+        </>
       ) : (
         <p className="muted">Only therapists and administrators identify; you can read the results.</p>
       )}
       <Card title="Result">
         {selected.error && <Alert tone="danger" title="Could not load the identification">{selected.error}</Alert>}
         {selectedId === null && <p className="muted">Start a run or upload records: the fit shows here.</p>}
-        {selected.row && <Selected row={selected.row} />}
+        {selected.row && <Selected row={selected.row} progressAbove={canStartSessions(user)} />}
       </Card>
       <Card title="History across visits (± 2σ)">
         {history.error && <Alert tone="danger" title="Could not load the history">{history.error}</Alert>}
@@ -194,10 +216,10 @@ export function IdentificationPage() {
             </thead>
             <tbody>
               {history.data.map((r) => (
-                <tr key={r.id} data-testid={`ident-row-${r.id}`} aria-selected={r.id === selectedId}
+                <tr key={r.id} data-testid={`ident-row-${r.id}`} data-source={r.source} aria-selected={r.id === selectedId}
                   className={r.id === selectedId ? 'selected' : undefined} onClick={() => select(r.id)}>
                   <td><button type="button" className="link-button" onClick={() => select(r.id)}>{formatDateTime(r.created_at)}</button></td>
-                  <td>{r.source === 'rig' ? 'simulated rig' : 'upload'}</td>
+                  <td>{sourceLabel(r)}</td>
                   <td>{r.configurations.join(', ')}</td>
                   <td><StatusBadge tone={statusTone(r.status)} label={r.status} /></td>
                 </tr>

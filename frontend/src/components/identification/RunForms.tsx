@@ -39,7 +39,7 @@ export function RigRunForm({ patientId, disabled, onStarted }: {
     <form onSubmit={(e) => void submit(e)} data-testid="rig-run-form" noValidate>
       <p className="muted">
         <strong>Simulated rig.</strong> The leg is the nonlinear 3-DOF model with the simulated patient&apos;s parameters
-        (Table 3 nominal); the real pneumatic rig is not driven from this page. Per configuration: a random force designed from
+        (Table 3 nominal), computed on the server: no rig moves (for the pneumatic rig, use “Identify on the rig” above). Per configuration: a random force designed from
         the last fit, every sample checked against the 20 mm safe limit, 1 kHz recording, pooled fit of all records so far,
         then the suggested next configuration.
       </p>

@@ -1,0 +1,383 @@
+"""Seed 003's identification on the pneumatic rig over Zenoh: a session per configuration, fitted from its recording.
+
+For each configuration of the run (Table 1's, in the order asked), in the web
+process (:func:`supervise`):
+
+1. the excitation is designed and checked (:func:`backend.session.kinds.identification.plan`,
+   in the compute pool): the force loop's stability on the leg, the patient's
+   force limit and stroke;
+2. the rig is put in the configuration through its ``config`` queryable (on a
+   real rig the therapist sets the angles with the angle meter and confirms
+   them; the simulated one takes them), and a session of mode
+   ``identification`` plays the force as references (``CommandFlags.FORCE``),
+   recorded to MCAP, stoppable and e-stoppable like every session;
+3. once the excitation has run its course the session is stopped, and the
+   record (the device's 1 kHz load-cell force and foot displacement, topic
+   ``/raw/samples``) is read from the recording and fitted, pooled with the
+   records before it (:func:`fit_job`, compute pool). The fit runs while the
+   next configuration is excited; the design of record ``k`` uses the fit of
+   records ``1..k-2`` (finished by then: it had a whole excitation's time), so
+   which fit designs which record does not depend on the machine's speed. The
+   measurements do: sensor noise, and where the session's stop falls.
+
+The pooled fit of all records is stored as an identification of source
+``device`` with its ``session_ids``; the stability region then uses it as it
+uses every identification (:func:`backend.identification.service.latest_leg`).
+Any other end of a session (a user's stop, an e-stop, a fault, a lost link)
+fails the run with that reason; the sessions recorded so far stay listed and
+their recordings readable. The rig is set back to its admittance set-up at the
+end, whatever happened.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from backend.identification.records import SAFE_DISPLACEMENT_LIMIT_M, Configuration, Record, RecordError, parse_configuration, validate_record
+
+__all__ = [
+    "DeviceRunError",
+    "DeviceRunPlan",
+    "COMPLETE_REASON",
+    "MIN_DURATION_S",
+    "MAX_DURATION_S",
+    "record_from_recording",
+    "fit_job",
+    "plan_job",
+    "supervise",
+]
+
+log = logging.getLogger(__name__)
+
+#: Shortest excitation per configuration: the leg's slow modes are at 0.4-1.2 Hz,
+#: a record must hold a few of their periods for the fit to stand on.
+MIN_DURATION_S = 5.0
+#: Longest excitation per configuration (the paper's 20 s, with room).
+MAX_DURATION_S = 60.0
+#: The stop reason of a configuration that ran its course (the only one that gives a record).
+COMPLETE_REASON = "identification excitation complete"
+#: Zero force after the excitation before the stop, so the record holds the leg's settling [s].
+TAIL_S = 0.5
+#: Samples kept before the first force command (the leg at rest in its pose) [s].
+PRE_S = 0.25
+#: Longest a configuration may take beyond its duration (slow start, late telemetry) [s].
+TELEMETRY_GRACE_S = 15.0
+POLL_INTERVAL_S = 0.1
+#: Live samples sent to the page: one in this many telemetry rows (all: 62.5 Hz, a smooth trace).
+LIVE_EVERY = 1
+SUPERVISION_ENDED_REASON = "identification: its supervision ended before the session did"
+NO_PROGRESS_REASON = "identification: the session's telemetry stopped progressing"
+
+
+class DeviceRunError(ValueError):
+    """A run that cannot go on (plain, so it survives the compute pool); the message says why."""
+
+
+@dataclass(frozen=True)
+class DeviceRunPlan:
+    """A checked request: who, on which rig, which configurations, how long, which seed and gain."""
+
+    identification_id: int
+    patient_id: int
+    therapist_id: int
+    device_id: str
+    configurations: tuple[str, ...]
+    duration_s: float
+    seed: int
+    force_gain: float
+    patient_limits: dict
+    subject: dict
+
+
+# -- computation (compute pool) --------------------------------------------------------------------
+def plan_job(info: dict, patient_limits: dict, subject: dict, label: str, *, estimate: dict | None, rel_std,
+             duration_s: float, seed: int, force_gain: float):
+    """:func:`backend.session.kinds.identification.plan` from JSON-ready arguments (for the compute pool).
+
+    Raises ``SessionError`` (a plain exception carrying status and message) as the plan does.
+    """
+    from backend.identification.subject import SubjectError, subject_from_dict
+    from backend.session.errors import SessionError
+    from backend.session.kinds import identification
+    from hardware.plants.leg3dof import TABLE3_NOMINAL, LegParameters
+
+    try:
+        leg = subject_from_dict(subject)
+    except SubjectError as exc:
+        raise SessionError(422, f"subject: {exc}") from None
+    params = TABLE3_NOMINAL if estimate is None else LegParameters(**estimate)
+    return identification.plan(info=info, patient_limits=patient_limits, subject=leg,
+                               configuration=parse_configuration(label), estimate=params, rel_std=rel_std,
+                               duration_s=duration_s, seed=seed, force_gain=force_gain)
+
+
+def _unwrapped(seqs: list[int]) -> np.ndarray:
+    """Sequence numbers (u32, wrapping) as int64 relative to the first, reordered ones included.
+
+    Examples
+    --------
+    >>> _unwrapped([2**32 - 2, 2**32 - 1, 0, 1]).tolist(), _unwrapped([5, 7, 6]).tolist()
+    ([0, 1, 2, 3], [0, 2, 1])
+    """
+    s = np.asarray(seqs, dtype=np.int64)
+    if not s.size:
+        return s
+    return (s - s[0] + (1 << 31)) % (1 << 32) - (1 << 31)
+
+
+def record_from_recording(path: str, configuration: Configuration) -> Record:
+    """The record of one identification session: the device's 1 kHz force and displacement around the excitation.
+
+    The span is the device clock's: from :data:`PRE_S` before the state frame
+    the first force command answered to the last one's (the session's
+    :data:`TAIL_S` of zero force included). A sample's time is its block's
+    ``t_ns`` less the samples after it in the block.
+
+    Raises
+    ------
+    DeviceRunError
+        No force command, no samples, a lost sample block within the span, or
+        samples the record checks refuse (non-finite, beyond the safe band).
+    """
+    from backend.recording.reader import RecordingError, open_recording
+    from hardware.protocol.frames import CommandFlags
+
+    try:
+        rec = open_recording(path)
+        answered = {c.state_seq for c, _ in rec.frames("command") if c.flags & CommandFlags.FORCE}
+        t_state = [s.t_ns for s, _ in rec.frames("state") if s.seq in answered]
+        blocks = [f for f, _ in rec.frames("samples")]
+    except (RecordingError, OSError) as exc:
+        raise DeviceRunError(f"configuration {configuration.label}: unreadable recording ({exc})") from None
+    if not t_state:
+        raise DeviceRunError(f"configuration {configuration.label}: the recording holds no force command")
+    if not blocks:
+        raise DeviceRunError(f"configuration {configuration.label}: the recording holds no device samples (topic /raw/samples)")
+    rate = float(blocks[0].sample_rate_hz)
+    start_ns, end_ns = min(t_state) - PRE_S * 1e9, max(t_state)
+    seq_all = _unwrapped([b.seq for b in blocks])
+    # In sequence order, a repeated block once (a duplicate must not hide a lost one from the count below).
+    _, first = np.unique(seq_all, return_index=True)
+    blocks = [blocks[i] for i in first]
+    seq = seq_all[first]
+    times, values, kept = [], [], []
+    for i, b in enumerate(blocks):
+        n = b.samples.shape[1]
+        t = b.t_ns - (n - 1 - np.arange(n)) * (1e9 / rate)
+        inside = (t >= start_ns) & (t <= end_ns)
+        if inside.any():
+            times.append(t[inside])
+            values.append(b.samples[:, inside])
+            kept.append(seq[i])
+    if not kept:
+        raise DeviceRunError(f"configuration {configuration.label}: no device samples during the excitation")
+    lost = int(np.sum(np.diff(kept) - 1)) if len(kept) > 1 else 0
+    if lost:
+        raise DeviceRunError(f"configuration {configuration.label}: {lost} block(s) of device samples were lost during "
+                             "the excitation; a record with a gap cannot be fitted (run this configuration again)")
+    data = np.concatenate(values, axis=1)
+    t_s = np.arange(data.shape[1]) / rate
+    try:
+        validate_record(t_s, data[0], data[1], safe_limit_m=SAFE_DISPLACEMENT_LIMIT_M, what=f"configuration {configuration.label}")
+    except RecordError as exc:
+        raise DeviceRunError(str(exc)) from None
+    return Record(configuration, t_s, data[0].copy(), data[1].copy(), source=f"device session {rec.session_id}")
+
+
+def _quality(record: Record, fit) -> dict:
+    """A record's fit quality: the simulated output's NRMSE fit (MATLAB ``compare``'s percentage) and the residuals."""
+    spread = float(np.std(record.displacement_m))
+    fit_percent = 100.0 * (1.0 - fit.simulation_rms_m / spread) if spread > 0 else None
+    return {"configuration": record.configuration.label, "fit_percent": None if fit_percent is None else round(fit_percent, 2),
+            "simulation_rms_m": fit.simulation_rms_m, "rms_residual_m": fit.rms_residual_m,
+            "validation_rms_m": fit.validation_rms_m, "n_samples": record.n_samples}
+
+
+def fit_job(items: list[tuple[str, str]], subject: dict, *, duration_s: float, sample_rate_hz: float, seed: int) -> dict:
+    """Read the records of ``items`` (``(recording_path, configuration)``) and fit them pooled (in a compute worker).
+
+    Returns
+    -------
+    dict
+        ``result`` (:meth:`IdentificationResult.to_dict` with traces and the
+        per-configuration foot models), ``quality`` per record, ``suggestion``
+        (the configuration to record next) and ``estimate`` / ``rel_std`` (for
+        the next design).
+
+    Raises
+    ------
+    DeviceRunError
+        A record that cannot be read, or a fit that fails.
+    """
+    from backend.identification.pem import IdentificationError, fit_foot_models_by_configuration, fit_pooled
+    from backend.identification.rig import suggest_after
+    from backend.identification.subject import SubjectError, subject_from_dict
+
+    try:
+        leg = subject_from_dict(subject)
+    except SubjectError as exc:
+        raise DeviceRunError(f"subject: {exc}") from None
+    records = [record_from_recording(path, parse_configuration(label)) for path, label in items]
+    try:
+        result = fit_pooled(records, leg)
+    except (IdentificationError, np.linalg.LinAlgError, ValueError) as exc:  # ValueError: a fit that left the physical range
+        raise DeviceRunError(f"the pooled fit of {len(records)} record(s) failed ({exc})") from None
+    foot = fit_foot_models_by_configuration(records)
+    suggestion = suggest_after(result, leg, records, amplitude_m=0.01, duration_s=duration_s,
+                               sample_rate_hz=sample_rate_hz, seed=seed)
+    return {
+        "result": {**result.to_dict(traces=True), "foot_model": {label: f.to_dict() for label, f in foot.items()}},
+        "quality": [_quality(r, f) for r, f in zip(records, result.records)],
+        "suggestion": suggestion,
+        "estimate": result.values_as_parameters().as_dict(),
+        "rel_std": [p.rel_std if math.isfinite(p.rel_std) else 10.0 for p in result.parameters.values()],
+    }
+
+
+# -- supervision (web process) ---------------------------------------------------------------------
+def _angles(label: str) -> list[float]:
+    return [float(a) for a in parse_configuration(label).angles_deg]
+
+
+async def _follow(session, *, duration_s: float, on_progress) -> None:
+    """Follow one configuration's session until its excitation has run, then stop it (see :data:`COMPLETE_REASON`)."""
+    runner = session.runner
+    cursor = 0
+    give_up = time.monotonic() + duration_s + TAIL_S + TELEMETRY_GRACE_S
+    while not runner.state.finished:
+        rows, cursor = runner.telemetry.since(cursor)
+        t_s = float(rows[-1, 0]) if len(rows) else None
+        if len(rows):
+            live = rows[::LIVE_EVERY]
+            on_progress(t_s, {"t_s": [round(float(v), 4) for v in live[:, 0]],
+                              "force_N": [round(float(v), 3) for v in live[:, 2]],
+                              "displacement_m": [round(float(v), 7) for v in live[:, 3]]})
+        if t_s is not None and t_s >= duration_s + TAIL_S:
+            runner.request_stop(COMPLETE_REASON)
+            break
+        if time.monotonic() > give_up:
+            runner.request_stop(NO_PROGRESS_REASON)
+            break
+        await asyncio.sleep(POLL_INTERVAL_S)
+    await asyncio.to_thread(runner.join, 20.0)  # after the join the recorder has closed the file
+
+
+async def supervise(plan: DeviceRunPlan, *, sessions, devices, pool, db_factory, registry, zenoh_session) -> None:
+    """Run the whole protocol on the rig and store the result (see the module docstring). Never raises."""
+    from backend.device.service import DeviceConfigError, configure_device
+    from backend.identification.service import finish, set_session_ids
+    from backend.session.errors import SessionError
+
+    rid = plan.identification_id
+    n = len(plan.configurations)
+    session_ids: list[str] = []
+    items: list[tuple[str, str]] = []
+    fits: list[asyncio.Future] = []  # fits[k]: the pooled fit of records 1..k+1
+    quality: list[dict] = []
+    result = error = None
+    current = None
+    period_s = None
+
+    def report(**fields) -> None:
+        registry.update(rid, fields)
+
+    def protocol() -> dict:
+        return {"device_id": plan.device_id, "configurations": list(plan.configurations), "session_ids": list(session_ids),
+                "duration_s": plan.duration_s, "seed": plan.seed, "force_gain": plan.force_gain}
+
+    def store_sessions() -> None:
+        with db_factory.session() as db:
+            set_session_ids(db, identification_id=rid, session_ids=list(session_ids))
+
+    def fitted(k: int, done: asyncio.Future) -> None:
+        if done.cancelled() or done.exception() is not None:
+            return
+        out = done.result()
+        quality[:] = [{**q, "session_id": session_ids[i]} for i, q in enumerate(out["quality"])]
+        report(fits=list(quality), suggestion=out["suggestion"]["configuration"], fitted_records=k + 1)
+
+    try:
+        for k, label in enumerate(plan.configurations):
+            estimate = rel_std = None
+            if k >= 2:  # the fit of records 1..k-1 (index k-2) had record k's whole excitation to finish
+                previous = await fits[k - 2]
+                estimate, rel_std = previous["estimate"], previous["rel_std"]
+            report(record=k + 1, records=n, configuration=label, angles_deg=_angles(label), stage="setting-up",
+                   fraction=0.0, overall=k / n, session_id=None, device_id=plan.device_id)
+
+            def plan_fn(info, label=label, estimate=estimate, rel_std=rel_std, k=k):
+                return pool.call(plan_job, info, plan.patient_limits, plan.subject, label, estimate=estimate,
+                                 rel_std=rel_std, duration_s=plan.duration_s, seed=plan.seed + k + 1,
+                                 force_gain=plan.force_gain, timeout_s=60.0)
+
+            current = await asyncio.to_thread(
+                sessions.create_identification, patient_id=plan.patient_id, device_id=plan.device_id,
+                therapist_id=plan.therapist_id, patient_limits=plan.patient_limits, plan_fn=plan_fn,
+                seed=plan.seed + k + 1, duration_s=plan.duration_s)
+            period_s = current.period_s
+            session_ids.append(current.id)
+            await asyncio.to_thread(store_sessions)
+            report(stage="exciting", session_id=current.id, session_ids=list(session_ids))
+
+            def on_progress(t_s, live, k=k, label=label):
+                fraction = min(1.0, max(0.0, t_s / plan.duration_s))
+                registry.update(rid, {"record": k + 1, "configuration": label, "stage": "exciting", "fraction": fraction,
+                                      "overall": (k + fraction) / n, "live": live})
+
+            await _follow(current, duration_s=plan.duration_s, on_progress=on_progress)
+            state, reason = current.runner.state.value, current.runner.stop_reason
+            if not (state == "stopped" and reason == COMPLETE_REASON):
+                raise DeviceRunError(f"configuration {label} (record {k + 1} of {n}) did not complete: session {state}"
+                                     + (f" ({reason})" if reason else "")
+                                     + "; the run stopped there, its recordings are kept")
+            items.append((str(current.recording_path), label))
+            current = None
+            job = asyncio.ensure_future(pool.run(fit_job, list(items), plan.subject, duration_s=plan.duration_s,
+                                                 sample_rate_hz=1000.0, seed=plan.seed))
+            job.add_done_callback(lambda done, k=k: fitted(k, done))
+            fits.append(job)
+        report(stage="fitting", fraction=0.0, overall=0.99)
+        final = await fits[-1]
+        result = {**final["result"], "device": {
+            **protocol(), "period_s": period_s,
+            "quality": [{**q, "session_id": sid} for q, sid in zip(final["quality"], session_ids)],
+            "suggestion": final["suggestion"]}}
+    except (DeviceRunError, SessionError) as exc:
+        error = getattr(exc, "message", None) or str(exc)
+    except asyncio.CancelledError:
+        error = "interrupted: the backend stopped during the run"
+        raise
+    except Exception as exc:  # whatever went wrong, the row must end, and say so
+        log.exception("identification device run %s failed", rid)
+        error = f"the device run failed ({type(exc).__name__})"
+    finally:
+        if current is not None and not current.runner.state.finished:
+            current.runner.request_stop(SUPERVISION_ENDED_REASON)
+        for job in fits:
+            if not job.done():
+                job.cancel()
+
+        def wrap_up() -> None:
+            if current is not None:
+                current.runner.join(20.0)
+            try:  # back to the seed-002 set-up: the rig's next session is an admittance one
+                configure_device(zenoh_session, site=devices.site, device_id=plan.device_id, request={"setup": "admittance"},
+                                 what="the admittance set-up")
+            except DeviceConfigError as exc:
+                log.warning("identification %s: %s", rid, exc)
+            devices.refresh_info(plan.device_id)  # the device list shows the set-up it is in
+            with db_factory.session() as db:
+                set_session_ids(db, identification_id=rid, session_ids=list(session_ids))
+                # A failed run keeps its protocol (which rig, which sessions), not a result.
+                finish(db, identification_id=rid, result=result if error is None else {"device": protocol()}, error=error)
+
+        try:
+            await asyncio.shield(asyncio.to_thread(wrap_up))
+        finally:
+            registry.finish(rid)

@@ -1,0 +1,166 @@
+import { useMemo } from 'react';
+import { Link } from 'react-router-dom';
+import type { Identification } from '../../api/identification';
+import { useUser } from '../../auth/AuthContext';
+import { canStopSessions } from '../../auth/roles';
+import {
+  anglesText,
+  configurationName,
+  overallPercent,
+  runStatusText,
+  runSteps,
+  setLegText,
+  stepStateText,
+  suggestionText,
+  type RunStep,
+} from '../../lib/deviceRun';
+import { sig } from '../../lib/identification';
+import { useSessionCommands } from '../../session/useSessionCommands';
+import { Button } from '../Button';
+import { Alert } from '../Card';
+import { StatusBadge, type Tone } from '../StatusBadge';
+import { TraceChart, type TraceSeries } from './TraceChart';
+
+const STEP_TONE: Record<RunStep['state'], Tone> = {
+  waiting: 'neutral',
+  'setting-up': 'warning',
+  exciting: 'warning',
+  fitting: 'neutral',
+  done: 'ok',
+  recorded: 'neutral',
+  failed: 'danger',
+  'not-run': 'neutral',
+};
+
+/** Each configuration of the run, in order, with its leg angles, state and (once fitted) fit quality. */
+export function StepList({ steps, testId = 'device-steps' }: { steps: RunStep[]; testId?: string }) {
+  return (
+    <div className="table-wrap">
+      <table className="table table-compact device-steps" data-testid={testId}>
+        <thead>
+          <tr>
+            <th scope="col">Step</th>
+            <th scope="col">Configuration</th>
+            <th scope="col">Leg angles (thigh θ1, knee θ2, ankle θ3)</th>
+            <th scope="col">State</th>
+            <th scope="col" className="num">Fit [%]</th>
+            <th scope="col" className="num">Residual RMS [mm]</th>
+          </tr>
+        </thead>
+        <tbody>
+          {steps.map((s) => (
+            <tr key={s.index} data-testid={`device-step-${s.index}`} data-state={s.state} data-configuration={s.configuration}
+              aria-current={s.current ? 'step' : undefined} className={s.current ? 'row-selected' : undefined}>
+              <td>{s.index + 1}</td>
+              <td><strong>{s.configuration}</strong></td>
+              <td>{s.angles ? anglesText(s.angles) : '—'}</td>
+              <td data-testid={`device-step-state-${s.index}`}>
+                <StatusBadge tone={STEP_TONE[s.state]} label={stepStateText(s, false)} />
+              </td>
+              <td className="num" data-testid={`device-step-fit-${s.index}`}>
+                {s.quality?.fit_percent != null ? s.quality.fit_percent.toFixed(1) : '—'}
+              </td>
+              <td className="num">{s.quality ? sig(s.quality.rms_residual_m * 1000, 2) : '—'}</td>
+            </tr>
+          ))}
+        </tbody>
+      </table>
+    </div>
+  );
+}
+
+/** Stop / E-STOP of the configuration being excited (its session); a stopped run fails, its recordings stay. */
+function StopControls({ sessionId }: { sessionId: string | null }) {
+  const mayStop = canStopSessions(useUser());
+  const { stop, estop, pending, error } = useSessionCommands(sessionId ?? '');
+  return (
+    <>
+      <div className="calib-actions">
+        <Button variant="primary" disabled data-testid="btn-start-device-run-running">Running…</Button>
+        {mayStop && (
+          <Button variant="stop" onClick={stop} disabled={!sessionId || pending === 'stop'} data-testid="btn-stop-device-run"
+            title={sessionId ? 'Stop this configuration: the run ends, its recordings stay' : 'Nothing moves now'}>
+            Stop
+          </Button>
+        )}
+        {/* Never disabled (the house rule); shown while a session runs, the only time the API can e-stop. */}
+        {sessionId && (
+          <Button variant="estop" onClick={estop} data-testid="btn-estop-device-run">
+            E-STOP
+          </Button>
+        )}
+        {sessionId ? (
+          <Link to={`/session/${encodeURIComponent(sessionId)}`}>Watch the session live</Link>
+        ) : (
+          <span className="muted">Stop and E-STOP act on the excitation; the rig&apos;s hardware emergency stop always works.</span>
+        )}
+      </div>
+      {error && <Alert tone="danger" title="Could not stop" testId="device-run-stop-error">{error}</Alert>}
+    </>
+  );
+}
+
+/**
+ * A running device identification: what to do with the leg now, the steps, the
+ * whole run's progress, the newest force and foot displacement, and the fit
+ * quality of each finished configuration as it arrives.
+ */
+export function DeviceRunProgress({ row, simulated }: { row: Identification; simulated: boolean }) {
+  const p = row.progress ?? null;
+  const steps = useMemo(() => runSteps(row), [row]);
+  const current = steps.find((s) => s.current) ?? null;
+  const percent = overallPercent(p);
+  const live = p?.live ?? null;
+  const chart = useMemo(() => {
+    if (!live || live.t_s.length < 2) return null;
+    const series: TraceSeries[] = [
+      { label: 'foot displacement [mm]', values: live.displacement_m.map((d) => d * 1000), color: '#0b4fc4', width: 2 },
+      { label: 'force on the sole [N]', values: live.force_N, color: '#12733a', width: 2, dash: [10, 4], axis: 'right' },
+    ];
+    return { x: live.t_s, series };
+  }, [live]);
+  const suggestion = suggestionText(p?.suggestion);
+  const settingUp = current && (current.state === 'setting-up' || current.state === 'exciting');
+  return (
+    <div className="ident-progress device-run" data-testid="device-run-progress" data-stage={p?.stage ?? 'starting'}
+      data-overall={p?.overall ?? 0}>
+      {current && settingUp && current.angles && (
+        <p className="device-set-leg" data-testid="device-set-leg" aria-live="polite">
+          <span className="muted">Step {current.index + 1} of {steps.length}, {configurationName(current.configuration)}:</span>{' '}
+          <strong>{setLegText(current.angles)}</strong>
+          <span className="muted">
+            {simulated ? ' (the simulated rig takes the angles itself)' : ' with the angle meter before the excitation starts'}
+          </span>
+        </p>
+      )}
+      <div className="ident-progress-track" role="progressbar" aria-label="identification run progress" aria-valuemin={0}
+        aria-valuemax={100} aria-valuenow={p ? percent : undefined} data-testid="device-run-bar">
+        <div className={p ? 'ident-progress-fill' : 'ident-progress-fill indeterminate'}
+          style={{ width: `${p ? Math.max(2, percent) : 30}%` }} />
+      </div>
+      <p data-testid="device-run-status">
+        {runStatusText(row)}
+        <span className="muted" data-testid="device-run-percent"> · {percent} % of the run</span>
+      </p>
+      <StopControls sessionId={p?.stage === 'exciting' ? (p.session_id ?? null) : null} />
+      <StepList steps={steps} />
+      {suggestion && (
+        <p data-testid="device-run-suggestion">
+          {suggestion}
+          <span className="muted"> (after {p?.fitted_records ?? 0} fitted configuration{p?.fitted_records === 1 ? '' : 's'})</span>
+        </p>
+      )}
+      {chart && live && (
+        <>
+          <h3>
+            {live.record === p?.record && p?.stage === 'exciting' ? 'Live' : 'Last seconds recorded'}:{' '}
+            {configurationName(live.configuration)}{' '}
+            <span className="muted">(step {live.record}; foot displacement solid, force on the sole dashed)</span>
+          </h3>
+          <TraceChart x={chart.x} series={chart.series} yLabel="displacement [mm]" rightLabel="force [N]" height={220}
+            testId="device-live-chart" />
+        </>
+      )}
+    </div>
+  );
+}
