@@ -93,6 +93,7 @@ class DeviceRunPlan:
     force_gain: float
     patient_limits: dict
     subject: dict
+    device_info: dict
 
 
 # -- computation (compute pool) --------------------------------------------------------------------
@@ -302,18 +303,27 @@ async def supervise(plan: DeviceRunPlan, *, sessions, devices, pool, db_factory,
         quality[:] = [{**q, "session_id": session_ids[i]} for i, q in enumerate(out["quality"])]
         report(fits=list(quality), suggestion=out["suggestion"]["configuration"], fitted_records=k + 1)
 
+    def design(k: int, info: dict):
+        """Plan record ``k`` (compute pool): at the fit of records 1..k-1 (see the module docstring)."""
+        estimate = rel_std = None
+        if k >= 2:
+            previous = fits[k - 2].result()  # done: it had record k's whole excitation to finish
+            estimate, rel_std = previous["estimate"], previous["rel_std"]
+        return pool.run(plan_job, info, plan.patient_limits, plan.subject, plan.configurations[k], estimate=estimate,
+                        rel_std=rel_std, duration_s=plan.duration_s, seed=plan.seed + k + 1, force_gain=plan.force_gain)
+
+    planned = {}  # record index -> its checked plan, made before the pool takes the previous record's fit
     try:
         for k, label in enumerate(plan.configurations):
-            estimate = rel_std = None
-            if k >= 2:  # the fit of records 1..k-1 (index k-2) had record k's whole excitation to finish
-                previous = await fits[k - 2]
-                estimate, rel_std = previous["estimate"], previous["rel_std"]
             report(record=k + 1, records=n, configuration=label, angles_deg=_angles(label), stage="setting-up",
                    fraction=0.0, overall=k / n, session_id=None, device_id=plan.device_id)
+            ahead = planned.pop(k, None)
 
-            def plan_fn(info, label=label, estimate=estimate, rel_std=rel_std, k=k):
-                return pool.call(plan_job, info, plan.patient_limits, plan.subject, label, estimate=estimate,
-                                 rel_std=rel_std, duration_s=plan.duration_s, seed=plan.seed + k + 1,
+            def plan_fn(info, k=k, ahead=ahead):
+                if ahead is not None:  # records 2.. were planned as the one before ended
+                    return ahead
+                return pool.call(plan_job, info, plan.patient_limits, plan.subject, plan.configurations[k], estimate=None,
+                                 rel_std=None, duration_s=plan.duration_s, seed=plan.seed + k + 1,
                                  force_gain=plan.force_gain, timeout_s=60.0)
 
             current = await asyncio.to_thread(
@@ -338,6 +348,10 @@ async def supervise(plan: DeviceRunPlan, *, sessions, devices, pool, db_factory,
                                      + "; the run stopped there, its recordings are kept")
             items.append((str(current.recording_path), label))
             current = None
+            if k + 1 < n:  # the next plan first: the pool has one worker, and the fit below takes seconds
+                if k >= 1:
+                    await fits[k - 1]
+                planned[k + 1] = await design(k + 1, plan.device_info)
             job = asyncio.ensure_future(pool.run(fit_job, list(items), plan.subject, duration_s=plan.duration_s,
                                                  sample_rate_hz=1000.0, seed=plan.seed))
             job.add_done_callback(lambda done, k=k: fitted(k, done))

@@ -344,7 +344,7 @@ async def device_run_route(
     row = await asyncio.to_thread(begin)
     plan = DeviceRunPlan(identification_id=row.id, patient_id=patient.id, therapist_id=user.id, device_id=spec.device_id,
                          configurations=tuple(labels), duration_s=spec.duration_s, seed=spec.seed,
-                         force_gain=spec.force_gain, patient_limits=limits, subject=subject)
+                         force_gain=spec.force_gain, patient_limits=limits, subject=subject, device_info=info)
     registry = registry_of(app)
     registry.start(row.id, records=len(labels), configuration=labels[0])
     task = asyncio.create_task(supervise(plan, sessions=app.state.sessions, devices=app.state.devices, pool=pool,
