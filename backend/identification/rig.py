@@ -10,9 +10,9 @@ fitted together (pooled), and the next configuration is suggested.
 
 The rig here is :class:`hardware.sim.leg3dof.Leg3DofSimulator`: the nonlinear
 3-DOF leg with the simulated patient's *true* parameters, so the run is checked
-against a known truth.  The real pneumatic rig over Zenoh is not driven from
-here (out of scope); its device node would take the place of
-:func:`run_configuration`.
+against a known truth, in the compute pool and faster than real time. The same
+protocol on a pneumatic rig over Zenoh, one recorded session per configuration,
+is :mod:`backend.identification.device_run`.
 
 Pure computation: no storage, no HTTP; progress goes to a callback
 (:class:`RigProgress`), which the web process relays to the browser

@@ -188,6 +188,7 @@ def format_number(value: Any, *, scale: float = 1.0) -> str:
 # Suffix of a summary key -> (unit shown, scale from the stored unit). Longest suffixes first.
 _UNITS = (
     ("_N_m", "N·m", 1.0),
+    ("_pct_mvc", "% MVC", 1.0),  # EMG normalised by the patient's reference contraction
     ("_pct", "%", 1.0),
     ("_mm", "mm", 1.0),
     ("_deg", "deg", 1.0),
@@ -235,6 +236,7 @@ _HEADLINE_LABELS = {
     "fault_events": "Faults",
     "estop_events": "E-stops",
     **{f"emg_{m}_rms_V": f"EMG {label}, RMS" for m, label in _EMG_LABELS.items()},
+    **{f"emg_{m}_rms_pct_mvc": f"EMG {label}, RMS, share of the reference contraction" for m, label in _EMG_LABELS.items()},
 }
 
 
@@ -274,6 +276,8 @@ def metric_rows(summary: Mapping[str, Any]) -> list[tuple[str, str, str]]:
     --------
     >>> metric_rows({"headline": {"duration_s": 12.5, "emg_rectus_femoris_rms_V": 0.000123}})
     [('Duration (controller active)', '12.50', 's'), ('EMG rectus femoris, RMS', '0.123', 'mV')]
+    >>> metric_rows({"headline": {"emg_vastus_medialis_rms_pct_mvc": 31.25}})
+    [('EMG vastus medialis, RMS, share of the reference contraction', '31.25', '% MVC')]
     """
     rows = []
     for key, value in (summary.get("headline") or {}).items():
