@@ -28,6 +28,7 @@ ACTIONS = (
     "patient.timeline.read",
     "patient.progress.read",
     "patient.identification.create",
+    "patient.identification.confirm_pose",
     "patient.identification.read",
     "patient.calibration.create",
     "patient.calibration.read",

@@ -72,6 +72,8 @@ POLL_INTERVAL_S = 0.1
 #: Live samples sent to the page: one in this many telemetry rows (all: 62.5 Hz, a smooth trace).
 LIVE_EVERY = 1
 SUPERVISION_ENDED_REASON = "identification: its supervision ended before the session did"
+#: Longest a run waits for the therapist to confirm a configuration's pose [s].
+CONFIRM_TIMEOUT_S = 600.0
 NO_PROGRESS_REASON = "identification: the session's telemetry stopped progressing"
 
 
@@ -94,6 +96,9 @@ class DeviceRunPlan:
     patient_limits: dict
     subject: dict
     device_info: dict
+    #: Wait for the therapist to confirm each configuration's pose (set with the angle meter)
+    #: before it is set up: a real rig's way; the simulated rig takes the pose itself.
+    confirm_pose: bool = False
 
 
 # -- computation (compute pool) --------------------------------------------------------------------
@@ -269,7 +274,8 @@ async def _follow(session, *, duration_s: float, on_progress) -> None:
     await asyncio.to_thread(runner.join, 20.0)  # after the join the recorder has closed the file
 
 
-async def supervise(plan: DeviceRunPlan, *, sessions, devices, pool, db_factory, registry, zenoh_session) -> None:
+async def supervise(plan: DeviceRunPlan, *, sessions, devices, pool, db_factory, registry, zenoh_session,
+                    confirms: dict | None = None) -> None:
     """Run the whole protocol on the rig and store the result (see the module docstring). Never raises."""
     from backend.device.service import DeviceConfigError, configure_device
     from backend.identification.service import finish, set_session_ids
@@ -318,6 +324,17 @@ async def supervise(plan: DeviceRunPlan, *, sessions, devices, pool, db_factory,
             report(record=k + 1, records=n, configuration=label, angles_deg=_angles(label), stage="setting-up",
                    fraction=0.0, overall=k / n, session_id=None, device_id=plan.device_id)
             ahead = planned.pop(k, None)
+            if plan.confirm_pose:
+                # The therapist sets the angles with the angle meter; nothing moves until they say so.
+                confirmed = confirms.setdefault(rid, asyncio.Event())
+                confirmed.clear()
+                report(stage="confirm-pose")
+                try:
+                    await asyncio.wait_for(confirmed.wait(), CONFIRM_TIMEOUT_S)
+                except TimeoutError:
+                    raise DeviceRunError(f"configuration {label} (record {k + 1} of {n}): the pose was not confirmed within "
+                                         f"{CONFIRM_TIMEOUT_S / 60:.0f} min; nothing moved") from None
+                report(stage="setting-up")
 
             def plan_fn(info, k=k, ahead=ahead):
                 if ahead is not None:  # records 2.. were planned as the one before ended
@@ -394,4 +411,6 @@ async def supervise(plan: DeviceRunPlan, *, sessions, devices, pool, db_factory,
         try:
             await asyncio.shield(asyncio.to_thread(wrap_up))
         finally:
+            if confirms is not None:
+                confirms.pop(rid, None)
             registry.finish(rid)

@@ -120,6 +120,8 @@ class DeviceRunCreate(BaseModel):
                               description="the rig's force-loop gain kp (checked against its stable region per configuration)")
     subject: dict[str, float] | None = Field(default=None, description="overrides of the subject data from the profile")
     seed: int = Field(default=0, ge=0, le=2**31 - 1, description="seed of the random excitations")
+    confirm_pose: bool | None = Field(
+        default=None, description="wait for POST .../confirm-pose before each configuration; none: on a real rig, not on a simulated one")
 
 
 class IdentificationRead(BaseModel):
@@ -344,14 +346,52 @@ async def device_run_route(
     row = await asyncio.to_thread(begin)
     plan = DeviceRunPlan(identification_id=row.id, patient_id=patient.id, therapist_id=user.id, device_id=spec.device_id,
                          configurations=tuple(labels), duration_s=spec.duration_s, seed=spec.seed,
-                         force_gain=spec.force_gain, patient_limits=limits, subject=subject, device_info=info)
+                         force_gain=spec.force_gain, patient_limits=limits, subject=subject, device_info=info,
+                         confirm_pose=(not info.get("simulated")) if spec.confirm_pose is None else spec.confirm_pose)
     registry = registry_of(app)
     registry.start(row.id, records=len(labels), configuration=labels[0])
     task = asyncio.create_task(supervise(plan, sessions=app.state.sessions, devices=app.state.devices, pool=pool,
-                                         db_factory=app.state.db, registry=registry, zenoh_session=app.state.zenoh))
+                                         db_factory=app.state.db, registry=registry, zenoh_session=app.state.zenoh,
+                                         confirms=_confirms(app)))
     app.state.background_tasks.add(task)
     task.add_done_callback(app.state.background_tasks.discard)
     return _read(row, traces=False, progress=registry.get(row.id))
+
+
+def _confirms(app) -> dict:
+    """The device runs waiting for a pose confirmation, by identification id (one per app)."""
+    confirms = getattr(app.state, "identification_confirms", None)
+    if confirms is None:
+        confirms = app.state.identification_confirms = {}
+    return confirms
+
+
+@router.post("/api/identifications/{identification_id}/confirm-pose", response_model=IdentificationRead,
+             responses={404: {}, 409: {}})
+async def confirm_pose_route(identification_id: PathId, request: Request, db: Session = Depends(get_db),
+                             user: User = Depends(carers)):
+    """The therapist has set the leg to the configuration's angles: the rig may set up and excite it."""
+    registry = registry_of(request.app)
+
+    def check() -> Identification:
+        row = db.get(Identification, identification_id)
+        if row is None:
+            raise HTTPException(404, "unknown identification")
+        patient = _patient(db, user, row.patient_id, treat=True)
+        progress = registry.get(identification_id)
+        if progress is None or progress.get("stage") != "confirm-pose":
+            raise HTTPException(409, "this identification is not waiting for a pose to be confirmed")
+        record(db, action="patient.identification.confirm_pose", actor=user, target_type="identification",
+               target_id=row.id, patient_id=patient.id, ip=client_ip(request))
+        return row
+
+    row = await asyncio.to_thread(check)
+    waiting = _confirms(request.app).get(identification_id)
+    if waiting is None:
+        raise HTTPException(409, "this identification is not waiting for a pose to be confirmed")
+    waiting.set()  # in the event loop's thread, as the run's supervision waits on it
+    registry.update(identification_id, {"stage": "setting-up"})
+    return _read(row, traces=False, progress=registry.get(identification_id))
 
 
 @router.get("/api/patients/{patient_id}/identifications", response_model=list[IdentificationRead], responses={404: {}})

@@ -144,14 +144,26 @@ def test_a_device_run_identifies_the_leg_from_its_recordings(backend, device_pro
     assert rig["info"]["setup"]["name"] == "admittance" and rig["busy_session_id"] is None
 
 
-def test_a_run_stopped_half_way_fails_with_the_reason_and_keeps_its_recordings(backend, device_process):
+def test_a_run_waits_for_the_pose_and_stopped_half_way_fails_with_the_reason_and_keeps_its_recordings(backend, device_process):
     therapist = backend.client
     device_process("rig-1", kind="pneumatic")
     _wait_online(backend, "rig-1")
-    r = therapist.post(_run_url(backend), json={"device_id": "rig-1", "configurations": [1, 2], "duration_s": 10.0})
+    # As on a real rig: nothing moves until the therapist confirms the leg is set to the angles.
+    r = therapist.post(_run_url(backend), json={"device_id": "rig-1", "configurations": [1, 2], "duration_s": 10.0,
+                                                "confirm_pose": True})
     assert r.status_code == 202, r.text
     run_id = r.json()["id"]
     deadline = time.monotonic() + 60.0
+    while therapist.get(f"/api/identifications/{run_id}").json()["progress"]["stage"] != "confirm-pose":
+        assert time.monotonic() < deadline, "the run never asked for the pose"
+        time.sleep(0.2)
+    time.sleep(1.0)
+    row = therapist.get(f"/api/identifications/{run_id}").json()
+    assert row["progress"]["stage"] == "confirm-pose" and row["session_ids"] == [], row  # still waiting, nothing started
+    assert backend.login("viewer").post(f"/api/identifications/{run_id}/confirm-pose").status_code in (403, 404)
+    confirmed = therapist.post(f"/api/identifications/{run_id}/confirm-pose")
+    assert confirmed.status_code == 200, confirmed.text
+    assert therapist.post(f"/api/identifications/{run_id}/confirm-pose").status_code == 409  # not waiting now
     session_id = None
     while time.monotonic() < deadline and session_id is None:
         progress = therapist.get(f"/api/identifications/{run_id}").json().get("progress") or {}

@@ -98,7 +98,7 @@ export interface RunProgress {
   records: number;
   configuration: string | null;
   /** `setting-up`: a device run putting the rig in the configuration and designing the excitation. */
-  stage: 'queued' | 'setting-up' | 'exciting' | 'fitting' | 'done';
+  stage: 'queued' | 'confirm-pose' | 'setting-up' | 'exciting' | 'fitting' | 'done';
   fraction: number;
   overall: number;
   live: LiveSamples | null;
@@ -201,6 +201,9 @@ export const identifications = {
       body,
       timeoutMs: 60_000,
     }),
+  /** The therapist has set the leg to the configuration's angles (a run waiting in stage "confirm-pose"). */
+  confirmPose: (identificationId: number) =>
+    request<Identification>(`/api/identifications/${enc(identificationId)}/confirm-pose`, { method: 'POST' }),
   /** Several MB of CSV: give it longer than the default 8 s. */
   upload: (patientId: number, body: UploadRequest) =>
     request<Identification>(`/api/patients/${enc(patientId)}/identifications`, { method: 'POST', body, timeoutMs: 60_000 }),

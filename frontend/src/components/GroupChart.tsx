@@ -1,16 +1,13 @@
 import { useEffect, useRef } from 'react';
-import uPlot from 'uplot';
+import type uPlot from 'uplot';
 import { rollingWindow } from '../lib/rollingWindow';
 import 'uplot/dist/uPlot.min.css';
 import type { Columns } from '../lib/channelBuffer';
 import { channelInfo, type ChartSpec } from '../lib/channels';
+import { chartOptions, mountChart } from '../lib/uplotOptions';
 
 const HEIGHT = 250;
 const MIN_FRAME_MS = 50;
-const AXIS_FONT = '15px system-ui, sans-serif';
-const LABEL_FONT = '700 15px system-ui, sans-serif';
-/** Series colours; the dash pattern tells lines apart too. */
-export const SERIES_COLORS = ['#0b4fc4', '#d06a00', '#12733a', '#6b3fd4', '#b3141b', '#3b4657'];
 
 /** What a live chart reads: a rolling buffer (or anything with a version and columns). */
 export interface ChartSource {
@@ -21,44 +18,25 @@ export interface ChartSource {
 }
 
 function makeOptions(spec: ChartSpec, width: number, windowS: number): uPlot.Options {
-  const axisCommon = { font: AXIS_FONT, labelFont: LABEL_FONT, stroke: '#0b1220', size: 64, labelSize: 26 };
-  const scales: uPlot.Scales = {
-    x: {
-      time: false,
-      // A fixed-width window: fills from the left, then scrolls with the newest sample.
-      range: rollingWindow(windowS),
-    },
-    y: { auto: true },
-  };
-  const axes: uPlot.Axis[] = [
-    { ...axisCommon, label: 'time [s]', size: 44 },
-    { ...axisCommon, scale: 'y', label: spec.left.label },
-  ];
-  if (spec.right) {
-    scales.y2 = { auto: true };
-    axes.push({ ...axisCommon, scale: 'y2', side: 1, label: spec.right.label, grid: { show: false } });
-  }
-  return {
+  return chartOptions({
     width,
     height: HEIGHT,
-    cursor: { drag: { x: false, y: false } },
-    legend: { live: false },
-    scales,
-    series: [
-      { label: 'time [s]' },
-      ...spec.series.map((s, i) => {
-        const unit = channelInfo(s.channel).unit;
-        return {
-          label: unit ? `${s.label} [${unit}]` : s.label,
-          scale: s.scale,
-          stroke: SERIES_COLORS[i % SERIES_COLORS.length],
-          width: i === 0 ? 3 : 2,
-          ...(s.dash ? { dash: s.dash } : {}),
-        };
-      }),
+    labelSize: 26,
+    // A fixed-width window: fills from the left, then scrolls with the newest sample.
+    x: { label: 'time', unit: 's', range: rollingWindow(windowS) },
+    // The spec's axis labels carry their units.
+    yAxes: [
+      { key: 'y', label: spec.left.label },
+      ...(spec.right ? [{ key: 'y2', label: spec.right.label, side: 'right' as const }] : []),
     ],
-    axes,
-  };
+    series: spec.series.map((s, i) => ({
+      label: s.label,
+      unit: channelInfo(s.channel).unit,
+      axis: s.scale,
+      width: i === 0 ? 3 : 2,
+      dash: s.dash,
+    })),
+  });
 }
 
 /**
@@ -77,17 +55,15 @@ export function GroupChart({ spec, source, frozen }: { spec: ChartSpec; source: 
   useEffect(() => {
     const el = containerRef.current;
     if (!el) return;
-    const plot = new uPlot(makeOptions(spec, el.clientWidth || 800, source.windowS), source.columns(seriesRef.current), el);
+    const { plot, destroy } = mountChart(
+      makeOptions(spec, el.clientWidth || 800, source.windowS),
+      source.columns(seriesRef.current),
+      el,
+    );
     plotRef.current = plot;
     el.dataset.samples = String(source.total);
-    const ro = new ResizeObserver(() => {
-      const w = el.clientWidth;
-      if (w > 0 && w !== plot.width) plot.setSize({ width: w, height: HEIGHT });
-    });
-    ro.observe(el);
     return () => {
-      ro.disconnect();
-      plot.destroy();
+      destroy();
       plotRef.current = null;
     };
     // Rebuilt when the series change; the spec object itself may be recreated per render.

@@ -1,12 +1,11 @@
 import { useEffect, useRef } from 'react';
-import uPlot from 'uplot';
+import type uPlot from 'uplot';
 import 'uplot/dist/uPlot.min.css';
 import type { RecordingEvent } from '../api/recordTypes';
 import type { TimeWindow } from '../lib/reviewWindow';
+import { chartOptions, fixedValue, mountChart, type Marker } from '../lib/uplotOptions';
 
 const HEIGHT = 220;
-const AXIS_FONT = '15px system-ui, sans-serif';
-const LABEL_FONT = '700 15px system-ui, sans-serif';
 export const REVIEW_SYNC_KEY = 'review';
 
 /** Marker colour per event kind; also told apart by dash pattern and the label. */
@@ -21,40 +20,12 @@ const EVENT_FALLBACK = { color: '#8a4b00', dash: [8, 3, 2, 3] };
 
 export type ChartColumns = [number[], (number | null)[], (number | null)[], (number | null)[]];
 
-function eventsPlugin(eventsRef: { current: RecordingEvent[] }): uPlot.Plugin {
-  return {
-    hooks: {
-      draw: (u) => {
-        const { ctx } = u;
-        const { left, top, width, height } = u.bbox;
-        const xMin = u.scales.x?.min ?? 0;
-        const xMax = u.scales.x?.max ?? 0;
-        const dpr = uPlot.pxRatio;
-        ctx.save();
-        ctx.beginPath();
-        ctx.rect(left, top, width, height);
-        ctx.clip();
-        ctx.font = `${Math.round(12 * dpr)}px system-ui, sans-serif`;
-        ctx.textBaseline = 'top';
-        ctx.textAlign = 'left';
-        for (const ev of eventsRef.current) {
-          if (ev.t_s < xMin || ev.t_s > xMax) continue;
-          const style = EVENT_STYLE[ev.kind] ?? EVENT_FALLBACK;
-          const x = Math.round(u.valToPos(ev.t_s, 'x', true));
-          ctx.strokeStyle = style.color;
-          ctx.fillStyle = style.color;
-          ctx.lineWidth = 2 * dpr;
-          ctx.setLineDash(style.dash.map((d) => d * dpr));
-          ctx.beginPath();
-          ctx.moveTo(x, top);
-          ctx.lineTo(x, top + height);
-          ctx.stroke();
-          ctx.fillText(ev.kind, x + 4 * dpr, top + 2 * dpr);
-        }
-        ctx.restore();
-      },
-    },
-  };
+/** The events as marker lines: the kind's colour and dash, its name as the label. */
+function eventMarkers(events: RecordingEvent[]): Marker[] {
+  return events.map((ev) => {
+    const style = EVENT_STYLE[ev.kind] ?? EVENT_FALLBACK;
+    return { x: ev.t_s, label: ev.kind, color: style.color, dash: style.dash };
+  });
 }
 
 /**
@@ -95,14 +66,21 @@ export function ReviewChart({
   useEffect(() => {
     const el = containerRef.current;
     if (!el) return;
-    const axisCommon = { font: AXIS_FONT, labelFont: LABEL_FONT, stroke: '#0b1220', labelSize: 24 };
-    const opts: uPlot.Options = {
+    const opts = chartOptions({
       width: el.clientWidth || 800,
       height: HEIGHT,
+      x: { label: 'time', unit: 's', range: () => [viewRef.current.t0, viewRef.current.t1], value: fixedValue(3) },
+      yAxes: [{ label: unit, size: 72 }],
+      series: [
+        { label: 'mean', unit, color, width: 2 },
+        { label: 'min', color: `${color}88`, width: 1 },
+        { label: 'max', color: `${color}88`, width: 1 },
+      ],
+      bands: [{ series: [3, 2], fill: `${color}22` }],
+      // A horizontal crosshair synced across charts of different units would mean nothing.
+      crosshairY: false,
+      drag: 'select',
       cursor: {
-        // A horizontal crosshair synced across charts of different units would mean nothing.
-        y: false,
-        drag: { x: true, y: false, setScale: false },
         sync: { key: REVIEW_SYNC_KEY, setSeries: false },
         bind: {
           dblclick: () => () => {
@@ -111,22 +89,7 @@ export function ReviewChart({
           },
         },
       },
-      legend: { live: true },
-      scales: {
-        x: { time: false, range: () => [viewRef.current.t0, viewRef.current.t1] },
-        y: { auto: true },
-      },
-      series: [
-        { label: 'time [s]', value: (_u, v) => (v == null ? '—' : v.toFixed(3)) },
-        { label: `mean [${unit}]`, stroke: color, width: 2 },
-        { label: 'min', stroke: `${color}88`, width: 1 },
-        { label: 'max', stroke: `${color}88`, width: 1 },
-      ],
-      bands: [{ series: [3, 2], fill: `${color}22` }],
-      axes: [
-        { ...axisCommon, label: 'time [s]', size: 44 },
-        { ...axisCommon, label: `${unit}`, size: 72 },
-      ],
+      legend: 'live',
       hooks: {
         setSelect: [
           (u) => {
@@ -139,18 +102,12 @@ export function ReviewChart({
           },
         ],
       },
-      plugins: [eventsPlugin(eventsRef)],
-    };
-    const plot = new uPlot(opts, data, el);
-    plotRef.current = plot;
-    const ro = new ResizeObserver(() => {
-      const w = el.clientWidth;
-      if (w > 0 && w !== plot.width) plot.setSize({ width: w, height: HEIGHT });
+      markers: () => eventMarkers(eventsRef.current),
     });
-    ro.observe(el);
+    const { plot, destroy } = mountChart(opts, data, el);
+    plotRef.current = plot;
     return () => {
-      ro.disconnect();
-      plot.destroy();
+      destroy();
       plotRef.current = null;
     };
     // Built once per channel; data, view and events arrive through the effects below.

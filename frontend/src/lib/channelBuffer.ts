@@ -6,6 +6,14 @@ import type { TelemetrySamples } from '../api/types';
 /** uPlot's columns: time first, then one array per series (null = gap). */
 export type Columns = [number[], ...(number | null)[][]];
 
+/** The pneumatic rig's live chart: x_d desired, x_c commanded, x measured [mm], force [N]. */
+export const PNEUMATIC_SERIES: readonly { channel: string; factor?: number }[] = [
+  { channel: 'x_d_m', factor: 1000 },
+  { channel: 'x_c_m', factor: 1000 },
+  { channel: 'x_m', factor: 1000 },
+  { channel: 'force_N' },
+];
+
 /**
  * Rolling window of telemetry keyed by channel name. Channels are learnt from
  * the batches (a channel first seen late gets nulls before it). Pushing is

@@ -199,6 +199,7 @@ describe('the step list', () => {
 describe('texts', () => {
   it('says what the run does and how far it is', () => {
     expect(runStatusText(row({}, { stage: 'queued', record: 0 }))).toMatch(/^Starting/);
+    expect(runStatusText(row({}, { stage: 'confirm-pose' }))).toMatch(/waiting for you to set the leg and confirm/);
     expect(runStatusText(row({}, { stage: 'exciting', fraction: 0.25 }))).toBe(
       'Configuration 2 (1 of 2): exciting the leg and recording (25 %)');
     expect(runStatusText(row({}, { stage: 'fitting', record: 2 }))).toBe('All configurations recorded: fitting the joint parameters');

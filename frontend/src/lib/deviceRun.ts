@@ -292,6 +292,7 @@ export function runStatusText(row: Identification): string {
   const p = row.progress;
   if (!p || p.stage === 'queued') return 'Starting: checking the rig and designing the first excitation';
   const where = `Configuration ${p.configuration ?? '—'} (${Math.max(1, p.record)} of ${p.records})`;
+  if (p.stage === 'confirm-pose') return `${where}: waiting for you to set the leg and confirm`;
   if (p.stage === 'setting-up') return `${where}: setting up the rig and the excitation`;
   if (p.stage === 'exciting') return `${where}: exciting the leg and recording (${Math.round(clamp01(p.fraction) * 100)} %)`;
   return 'All configurations recorded: fitting the joint parameters';

@@ -155,6 +155,7 @@ export function historyRange(points: HistoryPoint[]): [number, number] {
 
 const STAGE: Record<RunProgress['stage'], string> = {
   queued: 'waiting for a computation worker',
+  'confirm-pose': 'waiting for the leg to be set and confirmed',
   'setting-up': 'setting up the configuration',
   exciting: 'exciting and recording',
   fitting: 'fitting all records so far',

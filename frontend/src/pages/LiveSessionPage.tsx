@@ -20,7 +20,6 @@ import { chartsFor } from '../lib/channels';
 import { LiveEmg } from '../lib/emgLive';
 import { parseInstant } from '../lib/format';
 import { settingsSummary } from '../lib/kneeFormat';
-import { RollingSampleBuffer } from '../lib/sampleBuffer';
 import { useUser } from '../auth/AuthContext';
 import { canStopSessions } from '../auth/roles';
 import { useActiveSessions } from '../session/ActiveSessions';
@@ -165,9 +164,8 @@ export function LiveSessionPage() {
   const [serverLost, setServerLost] = useState(false);
   const [stream, setStream] = useState<{ status: StreamStatus; detail?: string }>({ status: 'connecting' });
   const [connectNonce, setConnectNonce] = useState(0);
-  // A fresh buffer per session; samples go straight in without re-rendering the page.
-  const buffer = useMemo(() => new RollingSampleBuffer(WINDOW_S), [id]);
-  // Every other device kind: channels by name, charts from the device kind and what the stream sends.
+  // A fresh buffer per session; samples go straight in without re-rendering the page. Channels by
+  // name: the pneumatic chart reads its four, other kinds get charts from the kind and what the stream sends.
   const channelBuffer = useMemo(() => new RollingChannelBuffer(WINDOW_S), [id]);
   const [channels, setChannels] = useState<string[]>([]);
   const emg = useMemo(() => new LiveEmg(WINDOW_S), [id]);
@@ -211,7 +209,6 @@ export function LiveSessionPage() {
     const conn = openSessionStream(id, {
       onTelemetry: (samples) => {
         if (endedRef.current) return;
-        buffer.push(samples);
         const known = channelBuffer.channels.length;
         channelBuffer.push(samples);
         if (channelBuffer.channels.length !== known) setChannels(channelBuffer.channels);
@@ -233,7 +230,7 @@ export function LiveSessionPage() {
       ctrl.abort();
       conn.close();
     };
-  }, [id, buffer, channelBuffer, emg, acceptSession, connectNonce]);
+  }, [id, channelBuffer, emg, acceptSession, connectNonce]);
 
   // Until the session is loaded its kind is unknown: the pneumatic chart, as before kinds existed.
   const kind = session ? (session.device_kind ?? 'pneumatic') : null;
@@ -311,7 +308,7 @@ export function LiveSessionPage() {
           testId="session-ended"
         >
           {session.stop_reason ? `Reason: ${session.stop_reason}. ` : ''}
-          {buffer.total > 0
+          {channelBuffer.total > 0
             ? 'The chart shows the last data received.'
             : 'No live data was received on this page before the session ended.'}{' '}
           {session.recording?.available !== false && (
@@ -341,7 +338,7 @@ export function LiveSessionPage() {
                 ))}
               </div>
             ) : (
-              <LiveChart buffer={buffer} frozen={frozen} />
+              <LiveChart buffer={channelBuffer} frozen={frozen} />
             )}
             {stream.status === 'closed' && running && !serverLost && (
               <Alert tone="warning" title="Live stream closed while the session is running">

@@ -1,6 +1,6 @@
-import { useMemo } from 'react';
+import { useMemo, useState } from 'react';
 import { Link } from 'react-router-dom';
-import type { Identification } from '../../api/identification';
+import { identifications, type Identification } from '../../api/identification';
 import { useUser } from '../../auth/AuthContext';
 import { canStopSessions } from '../../auth/roles';
 import {
@@ -31,6 +31,34 @@ const STEP_TONE: Record<RunStep['state'], Tone> = {
   failed: 'danger',
   'not-run': 'neutral',
 };
+
+/** On a real rig the run waits here: nothing moves until the therapist says the leg is set to the angles. */
+function ConfirmPose({ identificationId, configuration }: { identificationId: number; configuration: string }) {
+  const [busy, setBusy] = useState(false);
+  const [error, setError] = useState<string | null>(null);
+  const confirm = async () => {
+    setBusy(true);
+    setError(null);
+    try {
+      await identifications.confirmPose(identificationId);
+    } catch (e) {
+      setError(e instanceof Error ? e.message : String(e));
+    } finally {
+      setBusy(false);
+    }
+  };
+  return (
+    <div data-testid="device-confirm-pose">
+      <Alert tone="warning" title="Waiting for you: nothing moves until you confirm">
+        Set the leg with the angle meter, then confirm to start {configurationName(configuration)}.
+      </Alert>
+      <Button onClick={confirm} disabled={busy} data-testid="device-confirm-pose-button">
+        The leg is set: start {configurationName(configuration)}
+      </Button>
+      {error && <Alert tone="danger" title="Not confirmed">{error}</Alert>}
+    </div>
+  );
+}
 
 /** Each configuration of the run, in order, with its leg angles, state and (once fitted) fit quality. */
 export function StepList({ steps, testId = 'device-steps' }: { steps: RunStep[]; testId?: string }) {
@@ -142,6 +170,7 @@ export function DeviceRunProgress({ row, simulated }: { row: Identification; sim
         {runStatusText(row)}
         <span className="muted" data-testid="device-run-percent"> · {percent} % of the run</span>
       </p>
+      {p?.stage === 'confirm-pose' && current && <ConfirmPose identificationId={row.id} configuration={current.configuration} />}
       <StopControls sessionId={p?.stage === 'exciting' ? (p.session_id ?? null) : null} />
       <StepList steps={steps} />
       {suggestion && (

@@ -1,9 +1,6 @@
 import { useEffect, useRef } from 'react';
-import uPlot from 'uplot';
 import 'uplot/dist/uPlot.min.css';
-
-const AXIS_FONT = '15px system-ui, sans-serif';
-const LABEL_FONT = '700 15px system-ui, sans-serif';
+import { chartOptions, mountChart } from '../../lib/uplotOptions';
 
 export interface TraceSeries {
   label: string;
@@ -42,38 +39,28 @@ export function TraceChart({
   useEffect(() => {
     const el = ref.current;
     if (!el) return;
-    const axis = { font: AXIS_FONT, labelFont: LABEL_FONT, stroke: '#0b1220', labelSize: 24, size: 64 };
     const hasRight = series.some((s) => s.axis === 'right');
-    const opts: uPlot.Options = {
+    const opts = chartOptions({
       width: el.clientWidth || 700,
       height,
-      cursor: { drag: { x: true, y: false } },
-      legend: { live: false },
-      scales: { x: { time: false }, left: { auto: true }, right: { auto: true } },
-      series: [
-        { label: xLabel },
-        ...series.map((s) => ({
-          label: s.label, stroke: s.color, width: s.width ?? 2, dash: s.dash, scale: s.axis === 'right' ? 'right' : 'left',
-          points: { show: false },
-        })),
+      x: { label: xLabel },
+      yAxes: [
+        { key: 'left', label: yLabel },
+        ...(hasRight ? [{ key: 'right', label: rightLabel ?? '', side: 'right' as const }] : []),
       ],
-      axes: [
-        { ...axis, label: xLabel, size: 44 },
-        { ...axis, scale: 'left', label: yLabel },
-        ...(hasRight ? [{ ...axis, scale: 'right', side: 1 as const, label: rightLabel ?? '', grid: { show: false } }] : []),
-      ],
-    };
-    const plot = new uPlot(opts, [x, ...series.map((s) => s.values)], el);
-    el.dataset.points = String(x.length);
-    const ro = new ResizeObserver(() => {
-      const w = el.clientWidth;
-      if (w > 0 && w !== plot.width) plot.setSize({ width: w, height });
+      series: series.map((s) => ({
+        label: s.label,
+        color: s.color,
+        width: s.width,
+        dash: s.dash,
+        axis: s.axis === 'right' ? 'right' : 'left',
+        points: false as const,
+      })),
+      drag: 'zoom',
     });
-    ro.observe(el);
-    return () => {
-      ro.disconnect();
-      plot.destroy();
-    };
+    const { destroy } = mountChart(opts, [x, ...series.map((s) => s.values)], el);
+    el.dataset.points = String(x.length);
+    return destroy;
   }, [x, series, xLabel, yLabel, rightLabel, height]);
 
   return <div ref={ref} className="ident-trace-chart" data-testid={testId} data-points="0" />;

@@ -1,41 +1,28 @@
 import { useEffect, useRef } from 'react';
-import uPlot from 'uplot';
+import type uPlot from 'uplot';
 import { rollingWindow } from '../../lib/rollingWindow';
 import 'uplot/dist/uPlot.min.css';
 import { muscleLabel, type LiveEmg } from '../../lib/emgLive';
+import { chartOptions, mountChart } from '../../lib/uplotOptions';
 import { StatusBadge } from '../StatusBadge';
 
 const HEIGHT = 200;
-const AXIS_FONT = '14px system-ui, sans-serif';
-const LABEL_FONT = '700 14px system-ui, sans-serif';
 // EMG charts redraw at most this often: three charts of 1250 points each at
 // animation-frame rate would cost the page more than the signal shows.
 const REDRAW_MS = 200;
 
 function options(width: number, windowS: number): uPlot.Options {
-  const axis = { font: AXIS_FONT, labelFont: LABEL_FONT, stroke: '#0b1220', labelSize: 24 };
-  return {
+  return chartOptions({
     width,
     height: HEIGHT,
-    cursor: { drag: { x: false, y: false } },
-    legend: { live: false },
-    scales: {
-      x: {
-        time: false,
-        range: rollingWindow(windowS),
-      },
-      y: { auto: true },
-    },
+    fontSize: 14,
+    x: { label: 'time', unit: 's', size: 40, range: rollingWindow(windowS) },
+    yAxes: [{ label: 'EMG', unit: 'mV' }],
     series: [
-      { label: 'time [s]' },
-      { label: 'raw [mV]', stroke: '#7d8aa0', width: 1, spanGaps: true },
-      { label: 'envelope [mV]', stroke: '#b3141b', width: 3, spanGaps: true },
+      { label: 'raw', unit: 'mV', color: '#7d8aa0', width: 1, spanGaps: true },
+      { label: 'envelope', unit: 'mV', color: '#b3141b', width: 3, spanGaps: true },
     ],
-    axes: [
-      { ...axis, label: 'time [s]', size: 40 },
-      { ...axis, label: 'EMG [mV]', size: 64 },
-    ],
-  };
+  });
 }
 
 function EmgChannelChart({ emg, channel, frozen }: { emg: LiveEmg; channel: string; frozen: boolean }) {
@@ -45,16 +32,10 @@ function EmgChannelChart({ emg, channel, frozen }: { emg: LiveEmg; channel: stri
   useEffect(() => {
     const el = ref.current;
     if (!el) return;
-    const plot = new uPlot(options(el.clientWidth || 600, emg.raw.windowS), emg.columns(channel), el);
+    const { plot, destroy } = mountChart(options(el.clientWidth || 600, emg.raw.windowS), emg.columns(channel), el);
     plotRef.current = plot;
-    const ro = new ResizeObserver(() => {
-      const w = el.clientWidth;
-      if (w > 0 && w !== plot.width) plot.setSize({ width: w, height: HEIGHT });
-    });
-    ro.observe(el);
     return () => {
-      ro.disconnect();
-      plot.destroy();
+      destroy();
       plotRef.current = null;
     };
   }, [emg, channel]);

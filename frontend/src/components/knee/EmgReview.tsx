@@ -1,5 +1,5 @@
 import { useEffect, useMemo, useRef, useState } from 'react';
-import uPlot from 'uplot';
+import type uPlot from 'uplot';
 import 'uplot/dist/uPlot.min.css';
 import { api, errorMessage } from '../../api/client';
 import { knee, type EmgCompare, type EmgSeries, type EmgSummary } from '../../api/knee';
@@ -8,13 +8,12 @@ import { muscleLabel, V_TO_MV } from '../../lib/emgLive';
 import { compareRowsPctMvc, isMvc, pctMvc, type Normalisation, type PctMvcFields } from '../../lib/emgReference';
 import { formatDateTime } from '../../lib/format';
 import { compareRows, millivolts, num } from '../../lib/kneeFormat';
+import { chartOptions, fixedValue, mountChart } from '../../lib/uplotOptions';
 import { useLoad } from '../../lib/useLoad';
 import { Alert, Card } from '../Card';
 import { SelectField } from '../Field';
 
 const HEIGHT = 190;
-const AXIS_FONT = '14px system-ui, sans-serif';
-const LABEL_FONT = '700 14px system-ui, sans-serif';
 
 type Cols = [number[], (number | null)[], (number | null)[], (number | null)[]];
 
@@ -30,38 +29,29 @@ function EmgReviewChart({ channel, data }: { channel: string; data: Cols }) {
   useEffect(() => {
     const el = ref.current;
     if (!el) return;
-    const axis = { font: AXIS_FONT, labelFont: LABEL_FONT, stroke: '#0b1220', labelSize: 24 };
-    const plot = new uPlot(
-      {
+    const { plot, destroy } = mountChart(
+      chartOptions({
         width: el.clientWidth || 800,
         height: HEIGHT,
-        cursor: { y: false, drag: { x: true, y: false } },
-        legend: { live: true },
-        scales: { x: { time: false }, y: { auto: true } },
+        fontSize: 14,
+        x: { label: 'time', unit: 's', size: 40, value: fixedValue(3) },
+        yAxes: [{ label: 'EMG', unit: 'mV' }],
         series: [
-          { label: 'time [s]', value: (_u, v) => (v == null ? '—' : v.toFixed(3)) },
-          { label: 'raw min [mV]', stroke: '#7d8aa088', width: 1 },
-          { label: 'raw max [mV]', stroke: '#7d8aa088', width: 1 },
-          { label: 'envelope [mV]', stroke: '#b3141b', width: 3 },
+          { label: 'raw min', unit: 'mV', color: '#7d8aa088', width: 1 },
+          { label: 'raw max', unit: 'mV', color: '#7d8aa088', width: 1 },
+          { label: 'envelope', unit: 'mV', color: '#b3141b', width: 3 },
         ],
         bands: [{ series: [2, 1], fill: '#7d8aa044' }],
-        axes: [
-          { ...axis, label: 'time [s]', size: 40 },
-          { ...axis, label: 'EMG [mV]', size: 64 },
-        ],
-      },
+        drag: 'zoom',
+        crosshairY: false,
+        legend: 'live',
+      }),
       data,
       el,
     );
     plotRef.current = plot;
-    const ro = new ResizeObserver(() => {
-      const w = el.clientWidth;
-      if (w > 0 && w !== plot.width) plot.setSize({ width: w, height: HEIGHT });
-    });
-    ro.observe(el);
     return () => {
-      ro.disconnect();
-      plot.destroy();
+      destroy();
       plotRef.current = null;
     };
     // Built once per channel; data arrives through the effect below.

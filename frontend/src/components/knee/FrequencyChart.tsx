@@ -1,10 +1,9 @@
 import { useEffect, useRef } from 'react';
-import uPlot from 'uplot';
+import type uPlot from 'uplot';
 import 'uplot/dist/uPlot.min.css';
+import { chartOptions, mountChart, precisionValue, type Marker } from '../../lib/uplotOptions';
 
 const HEIGHT = 280;
-const AXIS_FONT = '15px system-ui, sans-serif';
-const LABEL_FONT = '700 15px system-ui, sans-serif';
 
 export interface FrequencySeries {
   label: string;
@@ -14,40 +13,21 @@ export interface FrequencySeries {
   dash?: number[];
 }
 
-/** Vertical lines at the band edges, labelled. */
-function edgesPlugin(edgesRef: { current: { w: number; label: string }[] }): uPlot.Plugin {
-  return {
-    hooks: {
-      draw: (u) => {
-        const { ctx } = u;
-        const { left, top, width, height } = u.bbox;
-        const dpr = uPlot.pxRatio;
-        ctx.save();
-        ctx.beginPath();
-        ctx.rect(left, top, width, height);
-        ctx.clip();
-        ctx.strokeStyle = '#3b4657';
-        ctx.fillStyle = '#3b4657';
-        ctx.lineWidth = 1.5 * dpr;
-        ctx.setLineDash([6 * dpr, 4 * dpr]);
-        ctx.font = `${Math.round(12 * dpr)}px system-ui, sans-serif`;
-        ctx.textBaseline = 'top';
-        edgesRef.current.forEach((e, i) => {
-          const x = Math.round(u.valToPos(e.w, 'x', true));
-          ctx.beginPath();
-          ctx.moveTo(x, top);
-          ctx.lineTo(x, top + height);
-          ctx.stroke();
-          // Neighbouring edges can be close (the normal band is narrow): the first label
-          // left of its line, the next right of its own, on alternate rows.
-          const left = i % 2 === 0;
-          ctx.textAlign = left ? 'right' : 'left';
-          ctx.fillText(e.label, x + (left ? -4 : 4) * dpr, top + (4 + 16 * (i % 2)) * dpr);
-        });
-        ctx.restore();
-      },
-    },
-  };
+/**
+ * Vertical lines at the band edges, labelled. Neighbouring edges can be close (the
+ * normal band is narrow): the first label left of its line, the next right of its
+ * own, on alternate rows.
+ */
+function edgeMarkers(edges: { w: number; label: string }[]): Marker[] {
+  return edges.map((e, i): Marker => ({
+    x: e.w,
+    label: e.label,
+    color: '#3b4657',
+    width: 1.5,
+    dash: [6, 4],
+    labelSide: i % 2 === 0 ? 'left' : 'right',
+    labelTop: 4 + 16 * (i % 2),
+  }));
 }
 
 /**
@@ -78,42 +58,36 @@ export function FrequencyChart({
   useEffect(() => {
     const el = ref.current;
     if (!el) return;
-    const axis = { font: AXIS_FONT, labelFont: LABEL_FONT, stroke: '#0b1220', labelSize: 26 };
-    const plot = new uPlot(
-      {
+    const { plot, destroy } = mountChart(
+      chartOptions({
         width: el.clientWidth || 800,
         height: HEIGHT,
-        cursor: { drag: { x: false, y: false } },
-        legend: { live: true },
-        scales: { x: { time: false, distr: 3, log: 10 }, y: { auto: true } },
-        series: [
-          { label: 'ω [rad/s]', value: (_u, v) => (v == null ? '—' : v.toPrecision(3)) },
-          ...series.map((s) => ({
-            label: s.label,
-            stroke: s.color,
-            width: s.width ?? 2,
-            ...(s.dash ? { dash: s.dash } : {}),
-            value: (_u: uPlot, v: number | null) => (v == null ? '—' : v.toPrecision(4)),
-          })),
-        ],
-        axes: [
-          { ...axis, label: 'frequency ω [rad/s]', size: 48 },
-          { ...axis, label: yLabel, size: 72 },
-        ],
-        plugins: [edgesPlugin(edgesRef)],
-      },
+        labelSize: 26,
+        x: {
+          label: 'frequency ω',
+          unit: 'rad/s',
+          legendLabel: 'ω [rad/s]',
+          size: 48,
+          log: true,
+          value: precisionValue(3),
+        },
+        yAxes: [{ label: yLabel, size: 72 }],
+        series: series.map((s) => ({
+          label: s.label,
+          color: s.color,
+          width: s.width,
+          dash: s.dash,
+          value: precisionValue(4),
+        })),
+        legend: 'live',
+        markers: () => edgeMarkers(edgesRef.current),
+      }),
       [w, ...series.map((s) => s.values)],
       el,
     );
     plotRef.current = plot;
-    const ro = new ResizeObserver(() => {
-      const width = el.clientWidth;
-      if (width > 0 && width !== plot.width) plot.setSize({ width, height: HEIGHT });
-    });
-    ro.observe(el);
     return () => {
-      ro.disconnect();
-      plot.destroy();
+      destroy();
       plotRef.current = null;
     };
     // Rebuilt when the series change; data updates go through setData below.

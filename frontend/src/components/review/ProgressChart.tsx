@@ -1,10 +1,8 @@
 import { useEffect, useRef } from 'react';
-import uPlot from 'uplot';
 import 'uplot/dist/uPlot.min.css';
+import { chartOptions, mountChart } from '../../lib/uplotOptions';
 
 const HEIGHT = 200;
-const AXIS_FONT = '15px system-ui, sans-serif';
-const LABEL_FONT = '700 15px system-ui, sans-serif';
 const COLORS = ['#0b4fc4', '#b35c00', '#12733a', '#6b3fd4'];
 
 const DAY_S = 86_400;
@@ -42,38 +40,19 @@ export function ProgressChart({
   useEffect(() => {
     const el = ref.current;
     if (!el) return;
-    const axis = { font: AXIS_FONT, labelFont: LABEL_FONT, stroke: '#0b1220', labelSize: 24 };
-    const opts: uPlot.Options = {
+    const opts = chartOptions({
       width: el.clientWidth || 600,
       height: HEIGHT,
-      cursor: { y: false, drag: { x: false, y: false } },
-      legend: { show: lines.length > 1 }, // one line: the caption names it
-      scales: { x: { time: true, auto: false, range: visitRange(xs) }, y: { auto: true } },
-      series: [
-        {},
-        ...lines.map((l, i) => ({
-          label: `${l.label} [${unit}]`,
-          stroke: COLORS[i % COLORS.length],
-          width: 2,
-          spanGaps: true,
-          points: { show: true, size: 9, fill: COLORS[i % COLORS.length] },
-        })),
-      ],
-      axes: [
-        { ...axis, size: 60 }, // two lines: the time and the date
-        { ...axis, label: unit, size: 72 },
-      ],
-    };
-    const plot = new uPlot(opts, [xs, ...lines.map((l) => l.values)], el);
-    const ro = new ResizeObserver(() => {
-      const w = el.clientWidth;
-      if (w > 0 && w !== plot.width) plot.setSize({ width: w, height: HEIGHT });
+      // Dates, no title; two lines of ticks: the time and the date.
+      x: { time: true, range: visitRange(xs), size: 60 },
+      yAxes: [{ label: unit, size: 72 }],
+      series: lines.map((l) => ({ label: l.label, unit, spanGaps: true, points: 9 })),
+      palette: COLORS,
+      crosshairY: false,
+      legend: lines.length > 1 ? 'live' : 'hidden', // one line: the caption names it
     });
-    ro.observe(el);
-    return () => {
-      ro.disconnect();
-      plot.destroy();
-    };
+    const { destroy } = mountChart(opts, [xs, ...lines.map((l) => l.values)], el);
+    return destroy;
     // Rebuilt when the data change: a progress page has a few points, not a stream.
   }, [xs, key, unit, lines]);
   return (
