@@ -322,6 +322,8 @@ async def device_run_route(
         subject_from_dict(subject)
     except (IdentificationInputError, SubjectError) as exc:
         raise HTTPException(422, str(exc)) from None
+    if spec.device_id in _runs_by_device(app):
+        raise HTTPException(409, f"device {spec.device_id!r} is busy with identification {_runs_by_device(app)[spec.device_id]}")
     info = await asyncio.to_thread(_device_for_run, app, spec.device_id)
     pool: ComputePool = app.state.compute
     limits = dict(patient.limits)
@@ -343,7 +345,16 @@ async def device_run_route(
                patient_id=patient.id, ip=client_ip(request))
         return row
 
-    row = await asyncio.to_thread(begin)
+    runs = _runs_by_device(app)
+    if spec.device_id in runs:  # the rig is a run's from its first check to its last fit, sessions or not
+        raise HTTPException(409, f"device {spec.device_id!r} is busy with identification {runs[spec.device_id]}")
+    runs[spec.device_id] = 0  # claimed now (no await since the check): a second request meets it
+    try:
+        row = await asyncio.to_thread(begin)
+    except BaseException:
+        runs.pop(spec.device_id, None)
+        raise
+    runs[spec.device_id] = row.id
     plan = DeviceRunPlan(identification_id=row.id, patient_id=patient.id, therapist_id=user.id, device_id=spec.device_id,
                          configurations=tuple(labels), duration_s=spec.duration_s, seed=spec.seed,
                          force_gain=spec.force_gain, patient_limits=limits, subject=subject, device_info=info,
@@ -355,7 +366,16 @@ async def device_run_route(
                                          confirms=_confirms(app)))
     app.state.background_tasks.add(task)
     task.add_done_callback(app.state.background_tasks.discard)
+    task.add_done_callback(lambda _t, device_id=spec.device_id: runs.pop(device_id, None))
     return _read(row, traces=False, progress=registry.get(row.id))
+
+
+def _runs_by_device(app) -> dict:
+    """The device runs in progress, identification id by device id (one per app)."""
+    runs = getattr(app.state, "identification_runs", None)
+    if runs is None:
+        runs = app.state.identification_runs = {}
+    return runs
 
 
 def _confirms(app) -> dict:

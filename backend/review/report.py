@@ -706,6 +706,9 @@ def _settings_rows(facts: SessionFacts) -> list[list[str]]:
                     rows.append(_num_row(f"Assistance ratio, {label} (design)", ratio[name], _DIMENSIONLESS))
             if design.get("worst_phase_ratio") is not None:
                 rows.append(_num_row("Worst phase ratio (design, bound delta)", design["worst_phase_ratio"], _DIMENSIONLESS))
+            margin = knee_stability_margin(design)
+            if margin is not None:
+                rows.append(_num_row("Stability margin, eq. 35 (1 unassisted, 0 edge)", margin, _DIMENSIONLESS))
         elif facts.mode == "active-resistive":
             rows += [_num_row("Resistive gain alpha", a.get("alpha"), _DIMENSIONLESS),
                      _num_row("Resistive gain beta", a.get("beta_s"), "s")]
@@ -743,6 +746,36 @@ def _settings_rows(facts: SessionFacts) -> list[list[str]]:
     else:
         rows += [[k, format_number(v) if isinstance(v, (int, float)) else str(v), _unit_of(k)[0]] for k, v in s.items()]
     return rows
+
+
+def knee_stability_margin(design: Mapping[str, Any]) -> float | None:
+    """The knee schedule's Routh-Hurwitz margin: min over the bands of M_a/M_h, B_a/B_h, K_a/K_h (eq. 35).
+
+    The assisted second-order system is stable while every coefficient stays
+    positive; the margin says how much of the unassisted coefficient is left in
+    the band that takes the most (1: no assistance, 0: the edge). None without
+    the design's parameters and bands.
+
+    Examples
+    --------
+    >>> from backend.assist.admittance import TABLE2_PARAMS
+    >>> knee_stability_margin({"params": TABLE2_PARAMS.as_dict(), "bands": [{"alpha": 1.0, "beta": 0.0}]})
+    1.0
+    >>> knee_stability_margin({"bands": []}) is None
+    True
+    """
+    from backend.assist.admittance import OneDofParams, assisted_coefficients
+
+    bands = design.get("bands") or []
+    try:
+        p = OneDofParams(**design["params"])
+    except (KeyError, TypeError, ValueError):
+        return None
+    ratios = []
+    for band in bands:
+        m, b, k = assisted_coefficients(p, band["alpha"], band["beta"])
+        ratios += [float(m) / p.M_h_kg_m2, float(b) / p.B_h_N_m_s_per_rad, float(k) / p.K_h_N_m_per_rad]
+    return min(ratios) if ratios else None
 
 
 def _stability_section(checks: Sequence[Mapping[str, Any]]) -> list:

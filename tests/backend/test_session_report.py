@@ -19,7 +19,15 @@ from fastapi.testclient import TestClient
 from backend.app import create_app
 from backend.config import Settings
 from backend.review.clinical import HEADLINE_KEYS
-from backend.review.report import MAX_PAGES, SessionFacts, format_number, metric_rows, plot_channels, render_report
+from backend.review.report import (
+    MAX_PAGES,
+    SessionFacts,
+    format_number,
+    knee_stability_margin,
+    metric_rows,
+    plot_channels,
+    render_report,
+)
 from backend.session.models import SessionRecord
 from backend.timeutil import utcnow
 from backend.user.schemas import UserCreate
@@ -42,7 +50,10 @@ SETTINGS = {
     "pneumatic": {"K_ad_N_per_m": 15000.0, "C_ad_N_s_per_m": 15.0, "M_ad_kg": 0.0},
     "knee_exo": {"assist": {"w_f_rad_s": 10.0, "delta": 0.3, "alpha": 0.9, "beta_s": -0.01, "frequency_rad_s": 1.0,
                             "amplitude_rad": 0.3, "mean_rad": 0.35},
-                 "design": {"ofac": {"alpha": 1.7321, "beta": 0.0412}, "bands": [{}, {}, {}],
+                 "design": {"ofac": {"alpha": 1.7321, "beta": 0.0412},
+                            "bands": [{"alpha": 1.0031, "beta": 0.0011}, {"alpha": 1.0017, "beta": 0.0013}, {"alpha": 0.9997, "beta": 0.0008}],
+                            "params": {"M_h_kg_m2": 3.38, "B_h_N_m_s_per_rad": 3.5, "K_h_N_m_per_rad": 54.7,
+                                       "K_s_N_m_per_rad": 1905.0, "B_s_N_m_s_per_rad": 9.47},
                             "assistance_ratio": {"ofac": 1.61, "fuzzy_ofac": 1.83}, "worst_phase_ratio": 0.2871}},
     "cable": {"resist": {"alpha": 0.8, "K_tau": 0.8, "N_d": 2, "M_d_Nms2_per_rad": 1.0, "C_d_Nms_per_rad": 12.0,
                          "K_d_Nm_per_rad": 25.0, "f_min_N": 0.1, "f_max_N": 100.0, "df_max_N": 2.0, "lag_compensation": "none"},
@@ -143,6 +154,8 @@ def test_report_has_the_facts_and_the_headline_as_formatted(kind):
     if kind == "knee_exo":
         assert "mV" in text and f"{format_number(summary['headline']['emg_rectus_femoris_rms_V'], scale=1e3)} mV" in text
         assert "1.732" in text  # the designed OFAC gain
+        margin = knee_stability_margin(SETTINGS["knee_exo"]["design"])
+        assert 0.0 < margin < 1.0 and "Stability margin, eq. 35" in text and f"\n{format_number(margin)}\n" in text
 
 
 def test_formatting_gives_every_number_its_unit():
