@@ -641,7 +641,6 @@ class SessionRecorder:
         t_ns : int
             When it arrived, ``time.time_ns()``.
         """
-        seq = frame.seq & _SEQ_MASK
         if self.write_json:
             record = {
                 "seq": frame.seq,
@@ -654,13 +653,9 @@ class SessionRecorder:
             except ValueError:  # a NaN sample: no index-preserving JSON form; the raw frame has it
                 data = None
                 self.counts["json_skipped"] += 1
-            if data is not None:
-                self._writer.add_message(self._json_emg, t_ns, data, frame.t_ns, seq)
-        self._writer.add_message(self._raw_emg, t_ns, raw, frame.t_ns, seq)
-        self.counts["emg"] += 1
-        self._dirty = True
-        if time.monotonic() >= self._next_flush:
-            self._flush()
+        else:
+            data = None
+        self._add_block("emg", self._json_emg, self._raw_emg, frame, raw, t_ns, data)
 
     def samples(self, frame: EmgFrame, raw: bytes, t_ns: int) -> None:
         """Record a block of the device's DAQ samples (its ``samples`` topic).
@@ -674,13 +669,17 @@ class SessionRecorder:
         t_ns : int
             When it arrived, ``time.time_ns()``.
         """
+        data = self._samples_json(frame) if self.write_json else None
+        self._add_block("samples", self._json_samples, self._raw_samples, frame, raw, t_ns, data)
+
+    def _add_block(self, kind: str, json_channel, raw_channel, frame: EmgFrame, raw: bytes, t_ns: int,
+                   data: bytes | None) -> None:
+        """Write a block frame (EMG or DAQ samples): its JSON form if any, its raw bytes, then count it."""
         seq = frame.seq & _SEQ_MASK
-        if self.write_json:
-            data = self._samples_json(frame)
-            if data is not None:
-                self._writer.add_message(self._json_samples, t_ns, data, frame.t_ns, seq)
-        self._writer.add_message(self._raw_samples, t_ns, raw, frame.t_ns, seq)
-        self.counts["samples"] += 1
+        if data is not None:
+            self._writer.add_message(json_channel, t_ns, data, frame.t_ns, seq)
+        self._writer.add_message(raw_channel, t_ns, raw, frame.t_ns, seq)
+        self.counts[kind] += 1
         self._dirty = True
         if time.monotonic() >= self._next_flush:
             self._flush()
