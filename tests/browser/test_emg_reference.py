@@ -2,7 +2,7 @@
 reference" and that no knee exoskeleton is online, then (the simulated exoskeleton
 in a process of its own) records the EMG reference contraction, follows the cue to
 PUSH, reads the per-muscle MVC in µV; a knee session recorded afterwards shows its
-EMG in %MVC in the session summary and the EMG review."""
+EMG in %MVC in the session summary, the EMG review and the patient's Progress page."""
 
 from __future__ import annotations
 
@@ -67,3 +67,20 @@ def test_record_a_reference_contraction_and_review_in_percent_of_mvc(backend, de
     expect(page.get_by_test_id("emg-review-normalisation")).to_contain_text("%MVC", timeout=30_000)
     expect(page.get_by_test_id("emg-summary-vastus_lateralis-rms-pct-mvc")).not_to_have_text("—")
     page.screenshot(path=str(tmp_path / "review-emg-pct-mvc.png"), full_page=True)
+
+    # Over the visits: the Progress page plots that session's EMG in %MVC (the trial's own
+    # session, a maximal contraction, a gap), no volts notice.
+    page.goto(backend.url + f"/patients/{pid}/progress")
+    emg = page.get_by_test_id("progress-emg")
+    expect(emg).to_have_attribute("data-basis", "mvc", timeout=60_000)
+    chart = page.get_by_test_id("progress-chart-knee_exo-emg")
+    expect(chart.locator("figcaption")).to_contain_text("[%MVC]")
+    progress = backend.client.get(f"/api/patients/{pid}/progress").json()
+    knee = [r for r in progress if r["device_kind"] == "knee_exo"]  # the trial's session and this one
+    expect(chart).to_have_attribute("data-points", str(len(knee)))  # dates aligned with the other knee charts
+    assert next(r for r in knee if r["session_id"] == session_id)["metrics"]["emg_vastus_lateralis_rms_pct_mvc"] is not None
+    note = page.get_by_test_id("progress-emg-reference")
+    expect(note).to_contain_text("reference contraction (MVC)")
+    expect(note).to_contain_text("The reference trials themselves are not plotted")
+    expect(page.get_by_test_id("progress-emg-notice")).to_have_count(0)
+    page.screenshot(path=str(tmp_path / "progress-emg-pct-mvc.png"), full_page=True)

@@ -110,3 +110,37 @@ def test_knee_assistance_inside_its_feasible_set_live(backend, exo_device, page,
     expect(page.get_by_test_id("session-state")).to_have_text("stopped", timeout=WAIT_MS)
     events = backend.client.get(f"/api/sessions/{session_id}/recording/events").json()
     assert [e["detail"]["assist_scale"] for e in events if e["kind"] == "gain_change"] == [0.6, 1.0]
+
+
+def test_design_page_draws_each_bands_feasible_set(backend, page, tmp_path):  # noqa: F811
+    """The assistance design page draws, as the New session page does, each band's feasible
+    set of eq. 36 with its one designed point and the schedule's path across it."""
+    _log_in(page, backend)
+    page.goto(backend.url + "/assist/design")
+    drawn = page.get_by_test_id("design-feasible-set")
+    expect(drawn).to_be_visible(timeout=WAIT_MS)
+    bands = page.get_by_test_id("design-bands").locator("tbody tr[data-testid^=design-band-]:not([data-testid=design-band-ofac])")
+    n = bands.count()
+    assert n >= 2, f"the fuzzy schedule has {n} band(s)"
+    plots = drawn.locator("figure[data-testid^=feasible-set-]")
+    expect(plots).to_have_count(n)
+    for i in range(n):
+        band = bands.nth(i).get_attribute("data-testid").removeprefix("design-band-")
+        plot = drawn.get_by_test_id(f"feasible-set-{band}")
+        expect(plot).to_have_attribute("data-vertices", re.compile(r"^\d{2,}$"))
+        expect(plot.locator("polygon.fs-region")).to_have_count(1)
+        expect(plot.locator("circle.fs-designed")).to_have_count(1)  # one designed point per band
+        expect(plot.locator("polyline.fs-path")).to_have_count(1)
+        expect(plot.locator("polygon.fs-current")).to_have_count(0)  # nothing runs: no "in use" marker
+    expect(drawn).to_contain_text("the schedule as the movement speeds up")
+    # the numbers behind the engineering disclosure: the same bands, the table's gains
+    expect(page.get_by_test_id("feasible-set-details")).to_have_count(0)
+    page.get_by_test_id("design-feasible-details-toggle").click()
+    details = page.get_by_test_id("feasible-set-details")
+    expect(details).to_be_visible()
+    expect(details.locator("tbody tr")).to_have_count(n)
+    first = bands.first.get_attribute("data-testid").removeprefix("design-band-")
+    alpha = bands.first.locator("td").nth(1).inner_text()
+    expect(page.get_by_test_id(f"feasible-set-row-{first}").locator("td").nth(2)).to_have_text(alpha)
+    shot = tmp_path / "knee-design-feasible-set.png"
+    page.get_by_test_id("design-feasible-set").screenshot(path=str(shot))

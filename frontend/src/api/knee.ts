@@ -70,6 +70,8 @@ export interface DesignResponse {
   natural_frequency_rad_s: number;
   /** Null when a band's set has no interior to draw (δ → 0). */
   feasible_sets?: FeasibleSetBand[] | null;
+  /** Why there are no feasible sets, when there are none. */
+  notes?: string[];
   params?: Record<string, number>;
   design_time_s: number;
   ias: { inertia_comp_kg_m2: number; damping_comp_N_m_s_per_rad: number; stiffness_comp_N_m_per_rad: number } | null;

@@ -1,5 +1,6 @@
 import { describe, expect, it } from 'vitest';
 import {
+  emgProgress,
   formatMetric,
   metricFor,
   metricSeries,
@@ -104,5 +105,67 @@ describe('progress', () => {
     const [xs, ys] = metricSeries(groups.knee_exo ?? [], 'knee_span_deg');
     expect(xs).toEqual([Date.parse('2026-12-01T10:00:00Z') / 1000, Date.parse('2026-12-03T10:00:00Z') / 1000]);
     expect(ys).toEqual([30, null]);
+  });
+});
+
+describe('EMG over the visits', () => {
+  const at = (day: number) => `2026-12-0${day}T10:00:00Z`;
+  const knee = (day: number, emg: Record<string, number | null> | null): ProgressRow => ({
+    session_id: `s${day}`,
+    started_at: at(day),
+    stopped_at: null,
+    device_kind: 'knee_exo',
+    device_id: 'exo-1',
+    mode: 'active-assisted',
+    state: 'stopped',
+    metrics: emg === null ? null : { knee_span_deg: 30, ...emg },
+    summary_error: emg === null ? 'no recording' : null,
+  });
+  const volts = (rf: number | null, vl: number | null) => ({
+    emg_vastus_lateralis_rms_V: vl,
+    emg_rectus_femoris_rms_V: rf,
+    emg_rectus_femoris_rms_pct_mvc: null,
+    emg_vastus_lateralis_rms_pct_mvc: null,
+  });
+
+  it('plots µV when no session has a reference, muscles in the paper order', () => {
+    const p = emgProgress([knee(1, volts(9.3e-5, 1e-4)), knee(2, null), knee(3, volts(null, 2e-4))]);
+    expect(p?.basis).toBe('volts');
+    expect(p?.unit).toBe('µV');
+    expect(p?.xs).toEqual([1, 2, 3].map((d) => Date.parse(at(d)) / 1000));
+    expect(p?.lines.map((l) => l.label)).toEqual(['rectus femoris', 'vastus lateralis']);
+    expect(p?.lines[0]?.values[0]).toBeCloseTo(93, 9);
+    expect(p?.lines[0]?.values.slice(1)).toEqual([null, null]);
+    expect(p?.lines[1]?.values[2]).toBeCloseTo(200, 9);
+    expect(p?.withoutReference).toBe(0);
+  });
+
+  it('plots %MVC once a session has a reference; those before it leave gaps and are counted', () => {
+    const before = knee(1, volts(9.3e-5, 1e-4));
+    const after = knee(2, { ...volts(9e-5, 1e-4), emg_rectus_femoris_rms_pct_mvc: 43.9, emg_vastus_lateralis_rms_pct_mvc: 51 });
+    const p = emgProgress([before, after]);
+    expect(p?.basis).toBe('mvc');
+    expect(p?.unit).toBe('%MVC');
+    expect(p?.lines.map((l) => l.values)).toEqual([
+      [null, 43.9],
+      [null, 51],
+    ]);
+    expect(p?.withoutReference).toBe(1);
+  });
+
+  it('leaves the reference trials themselves out, as gaps on the same dates', () => {
+    const trial = { ...knee(1, volts(4e-4, 5e-4)), mode: 'emg-reference' };
+    const after = knee(2, { ...volts(9e-5, 1e-4), emg_rectus_femoris_rms_pct_mvc: 22.5, emg_vastus_lateralis_rms_pct_mvc: 20 });
+    const p = emgProgress([trial, after]);
+    expect(p?.xs).toEqual([1, 2].map((d) => Date.parse(at(d)) / 1000));
+    expect(p?.lines[0]?.values).toEqual([null, 22.5]);
+    expect(p?.withoutReference).toBe(0);
+    expect(p?.trials).toBe(1);
+    expect(emgProgress([trial])).toBeNull();
+  });
+
+  it('is null without any EMG figure (no summary, or no EMG recorded)', () => {
+    expect(emgProgress([])).toBeNull();
+    expect(emgProgress([knee(1, null), knee(2, volts(null, null))])).toBeNull();
   });
 });

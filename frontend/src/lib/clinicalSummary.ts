@@ -230,3 +230,73 @@ export function metricSeries(rows: ProgressRow[], key: string): [number[], (numb
   }
   return [xs, ys];
 }
+
+// -- EMG over the visits ----------------------------------------------------------------
+
+/** How the Progress page's EMG is scaled: of each session's reference contraction, or not at all. */
+export type EmgBasis = 'mvc' | 'volts';
+
+export interface EmgProgress {
+  basis: EmgBasis;
+  /** The axis unit: '%MVC' or 'µV'. */
+  unit: string;
+  xs: number[];
+  /** Per muscle, the RMS of each session (null: no figure in this unit, or a reference trial). */
+  lines: { muscle: string; label: string; values: (number | null)[] }[];
+  /** In %MVC: sessions with EMG in volts only (recorded before the patient's first reference). */
+  withoutReference: number;
+  /** Reference trials among the sessions (their x stays, so the dates line up with the kind's other charts). */
+  trials: number;
+}
+
+const EMG_V_KEY = /^emg_(.+)_rms_V$/;
+// The paper's muscles first, then any other in name order.
+const MUSCLE_ORDER = ['rectus_femoris', 'vastus_medialis', 'vastus_lateralis'];
+
+function finite(v: number | null | undefined): v is number {
+  return typeof v === 'number' && Number.isFinite(v);
+}
+
+/** The mode of a reference contraction trial's own session (backend/emg/reference_service.py). */
+export const REFERENCE_TRIAL_MODE = 'emg-reference';
+
+/**
+ * The knee sessions' EMG RMS per muscle over the visits: in %MVC when any session
+ * has a reference contraction before it (those without one leave gaps), else in
+ * µV. The reference trials themselves are gaps: a maximal contraction is the
+ * scale, not a visit's effort. Null when no other session has an EMG figure.
+ */
+export function emgProgress(allRows: readonly ProgressRow[]): EmgProgress | null {
+  const isTrial = (r: ProgressRow) => r.mode === REFERENCE_TRIAL_MODE;
+  const rows = allRows.filter((r) => !isTrial(r));
+  const names = new Set<string>();
+  for (const row of rows) {
+    for (const key of Object.keys(row.metrics ?? {})) {
+      const match = EMG_V_KEY.exec(key);
+      if (match) names.add(match[1]!);
+    }
+  }
+  const muscles = [...MUSCLE_ORDER.filter((n) => names.has(n)), ...[...names].filter((n) => !MUSCLE_ORDER.includes(n)).sort()];
+  const pct = (row: ProgressRow, m: string) => row.metrics?.[`emg_${m}_rms_pct_mvc`];
+  const volts = (row: ProgressRow, m: string) => row.metrics?.[`emg_${m}_rms_V`];
+  const hasVolts = rows.some((r) => muscles.some((m) => finite(volts(r, m))));
+  const hasPct = rows.some((r) => muscles.some((m) => finite(pct(r, m))));
+  if (!hasVolts && !hasPct) return null;
+  const basis: EmgBasis = hasPct ? 'mvc' : 'volts';
+  const value = (row: ProgressRow, m: string): number | null => {
+    if (isTrial(row)) return null;
+    const v = basis === 'mvc' ? pct(row, m) : volts(row, m);
+    return finite(v) ? (basis === 'mvc' ? v : v * 1e6) : null;
+  };
+  return {
+    basis,
+    unit: basis === 'mvc' ? '%MVC' : 'µV',
+    xs: allRows.map((r) => Date.parse(r.started_at) / 1000),
+    lines: muscles.map((m) => ({ muscle: m, label: m.replace(/_/g, ' '), values: allRows.map((r) => value(r, m)) })),
+    withoutReference:
+      basis === 'mvc'
+        ? rows.filter((r) => muscles.some((m) => finite(volts(r, m))) && !muscles.some((m) => finite(pct(r, m)))).length
+        : 0,
+    trials: allRows.length - rows.length,
+  };
+}

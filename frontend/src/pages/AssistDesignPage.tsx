@@ -3,8 +3,10 @@ import { ApiError, errorMessage } from '../api/client';
 import { knee, type DesignRequest, type DesignResponse } from '../api/knee';
 import { Button } from '../components/Button';
 import { Alert, Card } from '../components/Card';
+import { Disclosure } from '../components/Disclosure';
 import { TextField } from '../components/Field';
 import { FrequencyChart, type FrequencySeries } from '../components/knee/FrequencyChart';
+import { FeasibleSetDetails, KneeFeasibleSet } from '../components/knee/KneeFeasibleSet';
 import { DEFAULT_DESIGN_FORM, DESIGN_FIELDS, validateDesignForm, type DesignField, type DesignValues } from '../lib/designForm';
 import { gain, num, percentOfRatio, RAD_TO_DEG, toDb } from '../lib/kneeFormat';
 
@@ -96,7 +98,28 @@ function DesignTables({ d }: { d: DesignResponse }) {
   );
 }
 
-/** The per-patient fuzzy OFAC design of seed 000: inputs, Bode plots, assistance ratio, bands and gains. */
+/** Where each band's designed gains lie in its feasible set (eq. 36), as the New session page draws them. */
+function FeasibleSetCard({ d }: { d: DesignResponse }) {
+  return (
+    <Card title="Where the designed help lies, per movement speed">
+      {d.feasible_sets ? (
+        <>
+          <KneeFeasibleSet sets={d.feasible_sets} testId="design-feasible-set" />
+          <Disclosure storageKey="knee-design-page-details" title="Engineering details" testId="design-feasible-details">
+            <FeasibleSetDetails sets={d.feasible_sets} bands={d.bands} />
+          </Disclosure>
+        </>
+      ) : (
+        // δ → 0 leaves a band's set without an interior: the design stands, there is nothing to shade.
+        <p className="muted" data-testid="design-feasible-set-none">
+          No region to draw for these settings{d.notes?.length ? `: ${d.notes.join('; ')}` : ''}.
+        </p>
+      )}
+    </Card>
+  );
+}
+
+/** The per-patient fuzzy OFAC design of seed 000: inputs, feasible sets, Bode plots, assistance ratio, bands and gains. */
 export function AssistDesignPage() {
   const [values, setValues] = useState<DesignValues>(DEFAULT_DESIGN_FORM);
   const [errors, setErrors] = useState<Partial<Record<DesignField, string>>>({});
@@ -206,6 +229,7 @@ export function AssistDesignPage() {
       )}
       {d && charts && (
         <>
+          <FeasibleSetCard d={d} />
           <Card title="Integral admittance Y(jω) = x_h / F_h">
             <FrequencyChart
               testId="design-bode-magnitude"

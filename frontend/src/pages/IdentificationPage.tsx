@@ -189,7 +189,7 @@ export function IdentificationPage() {
         <>
           <DeviceRunCard patientId={p.id} run={deviceRun} otherRun={otherDeviceRun} disabled={running && !deviceRun}
             onStarted={onStarted} onFollow={select} />
-          <div className="grid-2 ident-grid">
+          <div className="grid-2 grid-2-even ident-grid">
             <Card title="Run on the simulated rig">
               <RigRunForm patientId={p.id} disabled={running} onStarted={onStarted} />
             </Card>

@@ -4,6 +4,7 @@ import { ApiError } from '../api/client';
 import { identifications, type Identification, type ParameterName } from '../api/identification';
 import { patients } from '../api/records';
 import { Alert, Card } from '../components/Card';
+import { EmgProgressChart } from '../components/review/EmgProgressChart';
 import { ProgressChart } from '../components/review/ProgressChart';
 import {
   HEADLINE_METRICS,
@@ -59,7 +60,7 @@ function IdentifiedLegCard({ items }: { items: Identification[] }) {
   );
 }
 
-function KindSection({ kind, rows }: { kind: DeviceKind; rows: ProgressRow[] }) {
+function KindSection({ kind, rows, patientId }: { kind: DeviceKind; rows: ProgressRow[]; patientId: number }) {
   // Memoised: a chart is rebuilt only when its data change.
   const charts = useMemo(
     () =>
@@ -91,6 +92,7 @@ function KindSection({ kind, rows }: { kind: DeviceKind; rows: ProgressRow[] }) 
               testId={`progress-chart-${kind}-${c.key}`}
             />
           ))}
+          {kind === 'knee_exo' && <EmgProgressChart rows={rows} patientId={patientId} />}
         </div>
         <div className="table-wrap">
           <table className="table table-compact" data-testid={`progress-table-${kind}`}>
@@ -177,7 +179,7 @@ export function ProgressPage() {
       )}
       <div className="progress-sections">
         {kinds.map((k) => (
-          <KindSection key={k} kind={k} rows={groups[k] ?? []} />
+          <KindSection key={k} kind={k} rows={groups[k] ?? []} patientId={pid} />
         ))}
         {idents.data && <IdentifiedLegCard items={idents.data} />}
       </div>
