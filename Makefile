@@ -9,17 +9,17 @@ PY := $(VENV)/bin/python
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 FRONTEND_SRC := $(shell find frontend/src frontend/index.html frontend/vite.config.ts frontend/tsconfig*.json -type f 2>/dev/null)
 
-.PHONY: run test test-slow bench venv frontend chromium postgres pdftools clean
+.PHONY: run test test-slow bench venv frontend chromium postgres pdftools nginx clean
 
 run: venv frontend
 	$(VENV)/bin/rehab run
 
-test: venv frontend chromium postgres pdftools
+test: venv frontend chromium postgres pdftools nginx
 	cd frontend && npm test
 	$(PY) -m pytest -m "not slow"
 
 # Opt-in: soak and long tests (marker `slow`).
-test-slow: venv frontend chromium postgres
+test-slow: venv frontend chromium postgres nginx
 	$(PY) -m pytest -m slow
 
 bench: venv
@@ -52,6 +52,11 @@ pdftools:
 # The PostgreSQL tests start their own throw-away server from Debian's binaries.
 postgres:
 	@ls /usr/lib/postgresql/*/bin/initdb >/dev/null 2>&1 || { $(SUDO) apt-get update -qq && $(SUDO) env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq postgresql; }
+
+# The reverse-proxy tests run Debian's nginx with a config of their own in a temporary
+# folder (deploy/nginx/); the package's own service is not used.
+nginx:
+	@test -x /usr/sbin/nginx || { $(SUDO) apt-get update -qq && $(SUDO) env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq nginx; }
 
 clean:
 	rm -rf $(VENV) frontend/node_modules frontend/dist

@@ -36,6 +36,7 @@ from backend.patient.views import router as patient_router
 from backend.recording.views import router as recording_router
 from backend.review.views import patient_router as progress_router
 from backend.review.views import router as clinical_router
+from backend.security_headers import SecurityHeaders
 from backend.user.views import router as user_router
 from backend.device.service import DeviceRegistry
 from backend.device.views import router as device_router
@@ -43,13 +44,14 @@ from backend.emg.views import compare_router as emg_compare_router
 from backend.emg.views import router as emg_router
 from backend.emg.reference_views import router as emg_reference_router
 from backend.session.admittance import InnerPdGains
+from backend.node_id import node_id
 from backend.session.service import SessionManager, mark_orphaned_sessions
 from backend.session.views import router as session_router
 from backend.stability.views import router as stability_router
 from backend.viewer3d.supervisor import Viewer3DSupervisor
 from backend.viewer3d.views import router as viewer3d_router
 from hardware.profiles import load_rig_profile
-from hardware.realtime import promote_zenoh_threads
+from hardware.realtime import ROUTER_PRIORITY, promote_zenoh_threads
 from hardware.zenoh_config import make_config
 
 __all__ = ["create_app"]
@@ -75,14 +77,16 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             mode=settings.zenoh_mode,
             listen=settings.zenoh_listen if settings.zenoh_mode != "client" else None,
             connect=settings.zenoh_connect,
+            tls=settings.zenoh_tls,  # its children read the same files from REHAB_ZENOH_TLS_*
         )
         session = zenoh.open(config)
         devices = DeviceRegistry(session, settings.site)
         devices.start()
         if settings.zenoh_mode == "router":
             # A device that is a Zenoh client of this router (behind it, or over UDP) has its
-            # frames routed by these threads: real-time like its worker's, below the loops.
-            promote_zenoh_threads()
+            # frames routed by these threads: real-time, but below the frame-carrying threads of
+            # the loops' processes, which a new client's handshake here must not hold off a CPU.
+            promote_zenoh_threads(priority=ROUTER_PRIORITY)
         profile = load_rig_profile(settings.rig_profile)
         app.state.compute = ComputePool(workers=settings.compute_workers)
         sessions = SessionManager(
@@ -97,6 +101,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             rig_profile=settings.rig_profile,
             allow_unstable_on_simulators=settings.allow_unstable_on_simulators,
             compute=app.state.compute,
+            spare_workers=settings.spare_workers,
+            node_id=node_id(settings.data_dir),
         )
         app.state.settings = settings
         app.state.db = db
@@ -114,7 +120,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.state.viewer3d.start()
         with db.session() as startup:
             mark_interrupted(startup)
-            mark_orphaned_sessions(startup)
+            mark_orphaned_sessions(startup, node_id(settings.data_dir))
         app.state.background_tasks = set()  # fits in the compute pool, held until they end
         app.state.compute.start()
         # What exists now (the imported stack: numpy, scipy, zenoh, SQLAlchemy,
@@ -147,6 +153,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(viewer3d_router)
 
     app.add_middleware(AccessLog)
+    app.add_middleware(SecurityHeaders)
 
     @app.exception_handler(RequestValidationError)
     async def validation_error(_request: Request, exc: RequestValidationError) -> JSONResponse:

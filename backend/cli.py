@@ -3,6 +3,7 @@
 ``rehab run``     the whole system on one machine: backend + simulated devices
 ``rehab serve``   the backend only
 ``rehab device``  one device node (simulated)
+``rehab router``  a Zenoh router from a zenohd config; ``rehab certs`` its certificates
 """
 
 from __future__ import annotations
@@ -32,6 +33,12 @@ DOMAIN_COMMANDS = (
     ("identify", "backend.identification.cli", "identify a patient's leg impedance (seed 003)"),
     ("resist", "backend.resist.cli", "simulate active-resistive training on the cable robot (seed 001)"),
     ("calibration", "backend.calibration.cli", "fit the cable robot's innate joint torques from a calibration (seed 001)"),
+)
+# Beyond one machine (deploy/README.md), with the same add_arguments/run shape.
+DEPLOY_COMMANDS = (
+    ("certs", "backend.deploy.certs", "make the CA and the nodes' certificates for the router mesh"),
+    ("router", "backend.deploy.router", "run a Zenoh router from a zenohd JSON5 config"),
+    ("deploy", "backend.deploy.demo", "`deploy demo`: two meshed sites on loopback (routers, PostgreSQL, backends, devices)"),
 )
 
 
@@ -173,7 +180,7 @@ def main(argv: list[str] | None = None) -> int:
         p.add_argument("--port", type=int, default=8000)
     device_cli.add_arguments(sub.add_parser("device", help="run one simulated device node"))
     domain_modules = {}
-    for name, module_name, help_text in DOMAIN_COMMANDS:
+    for name, module_name, help_text in DOMAIN_COMMANDS + DEPLOY_COMMANDS:
         domain_modules[name] = importlib.import_module(module_name)
         domain_modules[name].add_arguments(sub.add_parser(name, help=help_text))
     users = sub.add_parser("users", help="manage users").add_subparsers(dest="users_command", required=True)

@@ -4,6 +4,14 @@ Defaults are the embedded set-up: the backend's own Zenoh session is a router
 listening on loopback, the site is ``demo``.  Scaling out is configuration
 only: ``REHAB_ZENOH_MODE=client`` / ``peer`` with ``REHAB_ZENOH_CONNECT`` naming
 the clinic's ``zenohd`` routers.
+
+In a router mesh with mutual TLS (``deploy/README.md``) the backend presents its
+certificate: ``REHAB_ZENOH_TLS_CA`` (the root CA), ``REHAB_ZENOH_TLS_CERT`` and
+``REHAB_ZENOH_TLS_KEY`` (its own pair, ``rehab certs issue --role backend``), with
+``REHAB_ZENOH_MODE=client`` and ``REHAB_ZENOH_CONNECT=tls/HOST:PORT``.  Every Zenoh
+session of the node reads those variables itself (:func:`hardware.zenoh_config.make_config`):
+the web process and its children (session workers, recorders, 3-D viewer), which
+inherit its environment.
 """
 
 from __future__ import annotations
@@ -12,7 +20,7 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from hardware.zenoh_config import DEFAULT_ROUTER_ENDPOINT
+from hardware.zenoh_config import DEFAULT_ROUTER_ENDPOINT, TlsFiles, tls_from_env
 
 __all__ = ["Settings"]
 
@@ -29,13 +37,17 @@ class Settings:
     zenoh_mode: str = "router"
     zenoh_listen: list[str] = field(default_factory=lambda: [DEFAULT_ROUTER_ENDPOINT])
     zenoh_connect: list[str] = field(default_factory=list)
+    # The node's TLS files (REHAB_ZENOH_TLS_*). Read here to refuse a mode that would
+    # bypass the router's ACL; the Zenoh sessions take them from the environment.
+    zenoh_tls: TlsFiles | None = None
     frontend_dir: Path = Path(__file__).resolve().parent.parent / "frontend" / "dist"
     rig_profile: str = "seed-002"
     # Where SQLite and the recordings live unless configured otherwise.
     data_dir: Path = Path("data")
     # Any SQLAlchemy URL; empty means SQLite in data_dir.
     database_url: str = ""
-    # Set on HTTPS deployments so the session cookie never travels in clear.
+    # The session cookie is Secure on every HTTPS request (X-Forwarded-Proto from a
+    # trusted proxy counts); this forces it also behind a TLS proxy uvicorn does not trust.
     cookie_secure: bool = False
     # An engineer's switch: simulated rigs accept gains outside the stable region.
     allow_unstable_on_simulators: bool = False
@@ -47,6 +59,9 @@ class Settings:
     worker_threads: int = 8
     # Processes for analyses (stability maps, fits, designs), off the web process.
     compute_workers: int = 1
+    # Session workers kept ready, Zenoh open, beyond the running sessions'
+    # (backend.session.worker_pool). 0: a new worker per session, ended with it.
+    spare_workers: int = 1
     inactivity_timeout_s: float = 30 * 60
     absolute_lifetime_s: float = 12 * 3600
     # A device whose state frames stop for this long faults its session.
@@ -56,6 +71,18 @@ class Settings:
     # A session starts only with this much free space for its recording [MB]: a knee
     # session with EMG writes about 30 kB/s, so 100 MB is nearly an hour of it.
     min_free_recording_mb: float = 100.0
+
+    def __post_init__(self) -> None:
+        if self.zenoh_tls is not None and self.zenoh_mode != "client":
+            # A peer links to other peers directly and a router is its own: both past
+            # the site router's access control, which is the point of the certificates.
+            raise ValueError(
+                f"REHAB_ZENOH_TLS_* are set but REHAB_ZENOH_MODE is {self.zenoh_mode!r}: over TLS the backend must be"
+                " a Zenoh client of its site's router (REHAB_ZENOH_MODE=client, REHAB_ZENOH_CONNECT=tls/HOST:PORT)"
+            )
+        if self.zenoh_tls is not None and (not self.zenoh_connect or any(not e.startswith("tls/") for e in self.zenoh_connect)):
+            raise ValueError(f"REHAB_ZENOH_TLS_* are set: REHAB_ZENOH_CONNECT must name the site's router as tls/HOST:PORT,"
+                             f" not {self.zenoh_connect}")
 
     @property
     def effective_database_url(self) -> str:
@@ -93,6 +120,7 @@ class Settings:
             values["zenoh_listen"] = _split(env["REHAB_ZENOH_LISTEN"])
         if "REHAB_ZENOH_CONNECT" in env:
             values["zenoh_connect"] = _split(env["REHAB_ZENOH_CONNECT"])
+        values["zenoh_tls"] = tls_from_env(env)
         if "REHAB_FRONTEND_DIR" in env:
             values["frontend_dir"] = Path(env["REHAB_FRONTEND_DIR"])
         if "REHAB_RIG_PROFILE" in env:
@@ -105,6 +133,8 @@ class Settings:
             values["cookie_secure"] = env["REHAB_COOKIE_SECURE"].lower() in ("1", "true", "yes")
         if "REHAB_COMPUTE_WORKERS" in env:
             values["compute_workers"] = int(env["REHAB_COMPUTE_WORKERS"])
+        if "REHAB_SPARE_WORKERS" in env:
+            values["spare_workers"] = int(env["REHAB_SPARE_WORKERS"])
         if "REHAB_WORKER_THREADS" in env:
             values["worker_threads"] = int(env["REHAB_WORKER_THREADS"])
         if "REHAB_OPENTELEMETRY" in env:

@@ -12,9 +12,12 @@ at normal priority. It prints, per device kind and overall:
   the worst session's and the median session's;
 * deadlines that running sessions missed while another session was starting
   (target 0), and the longest gap between two commands seen by any device;
+* the running sessions' misses per session-minute inside start windows against
+  outside them: a start that costs deadlines shows as a higher rate inside;
 * the machine's CPU steal over the run (from ``/proc/stat``), beside the figures.
 
-    python -m bench.clinic_soak [--duration-s 600] [--per-kind 2] [--viewers 2] [--rotate-s 15] [--hogs 2] [--logs DIR]
+    python -m bench.clinic_soak [--duration-s 600] [--per-kind 2] [--viewers 2] [--rotate-s 15] [--hogs 2]
+                                [--spare-workers 1] [--logs DIR]
 
 The results go to ``bench/results/clinic_soak.json`` (``--out`` to choose).
 """
@@ -134,7 +137,7 @@ def _missed(client: httpx.Client, session_ids: list[str]) -> dict[str, int]:
 
 
 def run(*, duration_s: float, per_kind: int, viewers: int, rotate_s: float, hogs: int, logs: Path | None = None,
-        log=print) -> dict:
+        spare_workers: int = 1, log=print) -> dict:
     """Run the soak and return its figures (see the module's text)."""
     site = f"soak{os.getpid()}"
     http_port, zenoh_port = _free_port(), _free_port()
@@ -142,7 +145,7 @@ def run(*, duration_s: float, per_kind: int, viewers: int, rotate_s: float, hogs
     data_dir = Path(tempfile.mkdtemp(prefix="rehab-soak-"))
     # The 3-D viewer (started by the first cable session) on a port of its own, not a `make run`'s 8081.
     env = dict(os.environ, REHAB_SITE=site, REHAB_ZENOH_LISTEN=endpoint, REHAB_DATA_DIR=str(data_dir),
-               REHAB_VISER_PORT=str(_free_port()))
+               REHAB_VISER_PORT=str(_free_port()), REHAB_SPARE_WORKERS=str(spare_workers))
     if logs is not None:
         logs.mkdir(parents=True, exist_ok=True)
 
@@ -165,6 +168,8 @@ def run(*, duration_s: float, per_kind: int, viewers: int, rotate_s: float, hogs
     viewer_pool = None
     sessions: list[dict] = []  # {"id", "kind", "device_id", "live"}
     start_misses = 0
+    start_exposure_s = 0.0
+    start_durations_s: list[float] = []  # POST /api/sessions, request to answer
     start_misses_by: list[dict] = []
     refused: list[str] = []
     try:
@@ -197,11 +202,16 @@ def run(*, duration_s: float, per_kind: int, viewers: int, rotate_s: float, hogs
         t0 = time.monotonic()
 
         def start(kind: str, device_id: str) -> None:
-            nonlocal start_misses
+            nonlocal start_misses, start_exposure_s
             running = [s["id"] for s in sessions if s.get("live")]
             before = _missed(client, running)
+            window_start = time.monotonic()
             r = client.post("/api/sessions", json=session_body(kind, device_id, patient_id))
+            start_durations_s.append(time.monotonic() - window_start)
             after = _missed(client, running)
+            # Session-seconds of running sessions inside this start's window: the misses in
+            # them are set against the same sessions' rate outside any start.
+            start_exposure_s += (time.monotonic() - window_start) * len(running)
             missed = {sid: after[sid] - before[sid] for sid in before if sid in after and after[sid] > before[sid]}
             if missed:
                 start_misses += sum(missed.values())
@@ -281,6 +291,8 @@ def run(*, duration_s: float, per_kind: int, viewers: int, rotate_s: float, hogs
         }
     frames = sum(k["frames"] for k in per_kind_out.values())
     missed = sum(k["missed_deadlines"] for k in per_kind_out.values())
+    session_s = sum(k["frames"] * k["period_ms"] / 1e3 for k in per_kind_out.values())
+    outside_s = max(1e-9, session_s - start_exposure_s)
     steal_share = (steal1[0] - steal0[0]) / max(1, steal1[1] - steal0[1])
     result = {
         "benchmark": "clinic_soak",
@@ -292,6 +304,7 @@ def run(*, duration_s: float, per_kind: int, viewers: int, rotate_s: float, hogs
         "viewers_per_session": viewers,
         "rotate_every_s": rotate_s,
         "cpu_hogs": hogs,
+        "spare_workers": spare_workers,
         "cpu_steal_percent": round(100.0 * steal_share, 2),
         "faulted_sessions": len(faulted),
         "faults": faulted,
@@ -299,6 +312,17 @@ def run(*, duration_s: float, per_kind: int, viewers: int, rotate_s: float, hogs
         "missed_share_percent": round(100.0 * missed / max(1, frames), 4),
         "missed_during_other_starts": start_misses,
         "missed_during_other_starts_detail": start_misses_by,
+        # Does a start cost running sessions deadlines? Their miss rate inside start windows
+        # against outside them (the machine's own stalls make the second non-zero).
+        "start_s": {
+            "p50": round(statistics.median(start_durations_s), 2) if start_durations_s else None,
+            "max": round(max(start_durations_s), 2) if start_durations_s else None,
+        },
+        "missed_per_session_minute": {
+            "during_other_starts": round(60.0 * start_misses / max(1e-9, start_exposure_s), 3),
+            "otherwise": round(60.0 * (missed - start_misses) / outside_s, 3),
+            "start_window_session_s": round(start_exposure_s, 1),
+        },
         "viewer_errors": viewer_pool.errors if viewer_pool else 0,
         "per_kind": per_kind_out,
         "targets": {
@@ -320,6 +344,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--viewers", type=int, default=2, help="WebSocket viewers per session [2]")
     parser.add_argument("--rotate-s", type=float, default=15.0, help="stop one session and start another this often [15]")
     parser.add_argument("--hogs", type=int, default=2, help="CPU-bound processes at normal priority [2]")
+    parser.add_argument("--spare-workers", type=int, default=1,
+                        help="warm session workers kept ready (REHAB_SPARE_WORKERS; 0: a new one per session) [1]")
     parser.add_argument("--out", type=Path, default=RESULTS / "clinic_soak.json")
     parser.add_argument("--logs", type=Path, default=None,
                         help="write the backend's and each device's log to this folder (with RUST_LOG, Zenoh's too)")
@@ -327,7 +353,7 @@ def main(argv: list[str] | None = None) -> int:
     # Killed (SIGTERM), still stop the backend, the devices and the hogs it started.
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     result = run(duration_s=args.duration_s, per_kind=args.per_kind, viewers=args.viewers, rotate_s=args.rotate_s,
-                 hogs=args.hogs, logs=args.logs)
+                 hogs=args.hogs, logs=args.logs, spare_workers=args.spare_workers)
     text = json.dumps(result, indent=2)
     print(text)
     args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -28,14 +28,18 @@ __all__ = [
     "LOOP_PRIORITY",
     "ZENOH_PRIORITY",
     "SUPPORT_PRIORITY",
+    "ROUTER_PRIORITY",
     "PLANT_PRIORITY",
     "make_current_thread_realtime",
+    "make_current_thread_normal",
     "promote_zenoh_threads",
     "thread_ids",
     "lower_process_priority",
     "boot_id",
     "choose_cpu",
     "pin_process_to_cpu",
+    "set_process_cpus",
+    "allowed_cpus",
     "colocated_cpu",
 ]
 
@@ -46,7 +50,12 @@ LOOP_PRIORITY = 50
 #: Below the loops: Zenoh's threads only move frames, and a spinning one must not
 #: hold a loop off its CPU (the kernel's RT throttling caps all FIFO work at 95 %).
 ZENOH_PRIORITY = 45
-#: Below both: the other Python threads of a real-time process (a worker's
+#: A backend's embedded router: it routes the frames of devices that are its Zenoh
+#: clients, so above every normal process; but below the frame-carrying threads of
+#: the loops' own processes, since its bursts (a new client's handshake and
+#: declarations at each session start) held them off a CPU at equal priority.
+ROUTER_PRIORITY = 42
+#: Below all those: the other Python threads of a real-time process (a worker's
 #: telemetry thread). They hold the GIL now and then, so they must not wait
 #: behind normal processes while holding it (a priority inversion).
 SUPPORT_PRIORITY = 40
@@ -74,6 +83,16 @@ def make_current_thread_realtime(priority: int = LOOP_PRIORITY) -> bool:
     except (PermissionError, OSError) as exc:
         log.warning("real-time scheduling not granted (%s); the loop runs with normal priority", exc)
         return False
+
+
+def make_current_thread_normal() -> None:
+    """Return the calling thread to the normal policy (a warm worker between sessions)."""
+    if _disabled():
+        return
+    try:
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    except (PermissionError, OSError):
+        pass
 
 
 def thread_ids() -> set[int]:
@@ -157,7 +176,8 @@ def boot_id() -> str | None:
         return None
 
 
-def _allowed_cpus() -> list[int]:
+def allowed_cpus() -> list[int]:
+    """The CPUs this thread may run on, sorted (empty where unknown)."""
     try:
         return sorted(os.sched_getaffinity(0))
     except (AttributeError, OSError):
@@ -171,7 +191,7 @@ def choose_cpu(name: str, index: int | None = None) -> int | None:
     does) spreads devices round-robin; without it the CPU follows from a hash
     of the name, so a node restarted alone lands where it was.
     """
-    cpus = _allowed_cpus()
+    cpus = allowed_cpus()
     if len(cpus) < 2:
         return None
     if index is None:
@@ -184,16 +204,27 @@ def pin_process_to_cpu(cpu: int) -> bool:
 
     Returns False (and changes nothing further) where the CPU is not allowed.
     """
+    return set_process_cpus({cpu})
+
+
+def set_process_cpus(cpus) -> bool:
+    """Allow every thread of this process, and the threads they start later, on ``cpus`` only.
+
+    Returns False where that is refused (the CPUs are not allowed; no affinity on this OS).
+    """
+    cpus = set(cpus)
+    if not cpus:
+        return False
     try:
-        os.sched_setaffinity(0, {cpu})  # the calling thread: threads it starts inherit it
+        os.sched_setaffinity(0, cpus)  # the calling thread: threads it starts inherit it
         for tid in thread_ids():
             try:
-                os.sched_setaffinity(tid, {cpu})
+                os.sched_setaffinity(tid, cpus)
             except OSError:  # the thread ended meanwhile
                 pass
         return True
     except (AttributeError, OSError, ValueError) as exc:
-        log.warning("could not pin to CPU %s (%s)", cpu, exc)
+        log.warning("could not pin to CPUs %s (%s)", sorted(cpus), exc)
         return False
 
 
@@ -205,6 +236,6 @@ def colocated_cpu(device_info: dict) -> int | None:
     """
     placement = device_info.get("placement") or {}
     cpu = placement.get("cpu")
-    if cpu is None or placement.get("boot_id") != boot_id() or cpu not in _allowed_cpus():
+    if cpu is None or placement.get("boot_id") != boot_id() or cpu not in allowed_cpus():
         return None
     return int(cpu)

@@ -53,10 +53,12 @@ class Backend:
     """A backend node in its own process (so a test can kill it), with users and a patient.
 
     ``client`` is logged in as ``therapist``, who is assigned to ``patient_id``;
-    ``login(name)`` gives a client for any of :data:`USERS`.
+    ``login(name)`` gives a client for any of :data:`USERS`. With ``user_ids``
+    (another backend's, on the same ``database_url``) the users are not created again.
     """
 
-    def __init__(self, site: str, database_url: str = "", extra_env: dict | None = None, extra_listen: tuple[str, ...] = ()):
+    def __init__(self, site: str, database_url: str = "", extra_env: dict | None = None, extra_listen: tuple[str, ...] = (),
+                 user_ids: dict[str, int] | None = None):
         self.site = site
         self.data_dir = Path(tempfile.mkdtemp(prefix="rehab-test-"))
         self.http_port = free_port()
@@ -73,7 +75,8 @@ class Backend:
         self._log = open(self.log_path, "wb")
         self._env = env
         self._launch()
-        self.user_ids = self._create_users()
+        # A second backend on a shared database finds the users there (user_ids of the first).
+        self.user_ids = user_ids if user_ids is not None else self._create_users()
         self._clients: list[httpx.Client] = []
         self.client = self.login("therapist")
         r = self.client.post(

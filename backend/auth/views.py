@@ -42,7 +42,8 @@ def login_route(body: LoginRequest, request: Request, response: Response, db: Se
         max_age=int(policy.absolute_lifetime_s),
         httponly=True,
         samesite="strict",
-        secure=request.app.state.settings.cookie_secure,
+        # Secure whenever the request came over HTTPS (directly or through a trusted TLS proxy).
+        secure=request.app.state.settings.cookie_secure or request.url.scheme == "https",
         path="/",
     )
     return Me(user=UserRead.model_validate(user))

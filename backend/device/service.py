@@ -52,6 +52,38 @@ def configure_device(zenoh_session, *, site: str, device_id: str, request: dict,
     raise DeviceConfigError(f"device {device_id!r} did not confirm {what}")
 
 
+def claim_device(zenoh_session, *, site: str, device_id: str, session_tag: int, release: bool = False,
+                 timeout_s: float = 2.0, attempts: int = 3) -> str | None:
+    """Ask a node for the device, for the session tagged ``session_tag``; None if granted.
+
+    The node is the arbiter (``claim`` queryable, :mod:`hardware.node.runtime`):
+    of two backends starting sessions on one device at once, one is granted it.
+    With ``release`` a claim not taken up is given back (best effort).
+
+    Returns
+    -------
+    str or None
+        None when granted (or released); otherwise why not, for the 409.
+    """
+    request = {"session_tag": int(session_tag), "action": "release" if release else "claim"}
+    for _ in range(attempts):  # a query lost on a lossy link is asked again
+        replies = zenoh_session.get(keys.device_key(site, device_id, "claim"), payload=json.dumps(request).encode(),
+                                    timeout=timeout_s)
+        for reply in replies:
+            if reply.ok is None:
+                continue
+            try:
+                answer = json.loads(reply.ok.payload.to_bytes())
+            except ValueError:
+                continue
+            if answer.get("granted") or (release and answer.get("released")):
+                return None
+            return str(answer.get("error", "refused"))
+        if release:
+            return None  # the claim lapses on its own (hardware.node.runtime.CLAIM_HOLD_S)
+    return "the device did not answer its claim"
+
+
 @dataclass
 class DeviceRecord:
     """What the backend knows of one device."""

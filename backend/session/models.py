@@ -31,6 +31,8 @@ class SessionRecord(Base):
     stopped_at: Mapped[datetime | None] = mapped_column(UTCDateTime, nullable=True)
     stats: Mapped[dict | None] = mapped_column(JSON, nullable=True)
     recording_path: Mapped[str | None] = mapped_column(String(255), nullable=True)
+    # The backend node that runs it (backend.node_id): several share one database.
+    backend_node: Mapped[str | None] = mapped_column(String(64), nullable=True)
     recording_duration_s: Mapped[float | None] = mapped_column(Float, nullable=True)
     # backend.review.clinical's summary, stored when the session ends (or on first read).
     clinical_summary: Mapped[dict | None] = mapped_column(JSON, nullable=True)

@@ -7,10 +7,13 @@ process that ran it and can be reviewed later.
 
 from __future__ import annotations
 
+import json
 import logging
 import shutil
 import threading
+import time
 import uuid
+import zlib
 from dataclasses import dataclass, field
 from datetime import datetime
 from pathlib import Path
@@ -19,7 +22,7 @@ import zenoh
 from sqlalchemy import select
 
 from backend.database.core import Database
-from backend.device.service import DeviceRegistry
+from backend.device.service import DeviceRegistry, claim_device
 from backend.patient.service import PatientNotFound, visible_patient
 from backend.session.admittance import InnerPdGains
 from backend.session.errors import SessionError
@@ -40,7 +43,9 @@ from backend.session.schemas import (
     TrajectorySpec,
 )
 from backend.session.worker import SessionProcess, WorkerSpec
+from backend.session.worker_pool import WorkerPool
 from backend.timeutil import as_utc, utcnow
+from hardware.protocol import keys
 
 __all__ = [
     "SessionError", "Session", "SessionManager", "effective_limits", "visible_session_record", "mark_orphaned_sessions",
@@ -56,19 +61,23 @@ CALIBRATED_KIND = "cable"
 ORPHANED_REASON = "the backend stopped while the session ran (its device fell to its safe state by its watchdog)"
 
 
-def mark_orphaned_sessions(db) -> int:
-    """At start-up: rows still ``starting`` or ``running`` lost their worker with the last process.
+def mark_orphaned_sessions(db, node_id: str | None = None) -> int:
+    """At start-up: this node's rows still ``starting`` or ``running`` lost their worker with its last process.
 
     Their devices stopped on their own (no commands, then the watchdog); the
-    rows say so instead of running forever. One backend per database today
-    (several, issue 15, will need an owner per row).
+    rows say so instead of running forever. Several backends may share the
+    database: only rows of ``node_id`` (and rows from before nodes were
+    recorded) are this backend's; another node's live session is not touched.
 
     Returns
     -------
     int
         How many rows were marked ``faulted``.
     """
-    rows = list(db.scalars(select(SessionRecord).where(SessionRecord.state.in_(("starting", "running")))))
+    mine = SessionRecord.backend_node.is_(None)
+    if node_id is not None:
+        mine = mine | (SessionRecord.backend_node == node_id)
+    rows = list(db.scalars(select(SessionRecord).where(SessionRecord.state.in_(("starting", "running")), mine)))
     for row in rows:
         row.state, row.stop_reason, row.stopped_at = "faulted", ORPHANED_REASON, utcnow()
     db.commit()
@@ -203,12 +212,17 @@ class SessionManager:
         rig_profile: str = "seed-002",
         allow_unstable_on_simulators: bool = False,
         compute=None,
+        spare_workers: int = 1,
+        node_id: str | None = None,
     ):
         # What the kinds' law builders may use; the knee design (scipy, about 0.1 s)
         # runs in the compute pool, not in the web process's GIL.
         self._kind_context = KindContext(database=database, compute=compute, inner_pd=inner_pd, rig_profile=rig_profile,
                                          allow_unstable_on_simulators=allow_unstable_on_simulators)
         self._worker_connect = tuple(worker_connect)
+        self._node_id = node_id  # written in each session's row (backend.node_id)
+        # Warm workers; with no spares, a new worker per session, ended with it (the old way).
+        self._workers = WorkerPool(self._worker_connect, spares=spare_workers, max_idle=2 if spare_workers > 0 else 0)
         self._zenoh = zenoh_session
         self._devices = devices
         self._db = database
@@ -233,12 +247,13 @@ class SessionManager:
             404 for an unknown device, 409 if it is offline, busy or e-stopped,
             422 if its kind has no controller yet.
         """
+        started = time.perf_counter()
         record, info = self._device(spec.device_id)
         kind = kind_of(info)
         spec = with_settings(kind, spec)
         law, settings = kind.build(self._kind_context, spec, info=info, patient_limits=patient_limits, patient_leg=patient_leg)
         return self._launch(spec, record=record, info=info, kind=kind.name, law=law, settings=settings,
-                            therapist_id=therapist_id)
+                            therapist_id=therapist_id, checked_s=time.perf_counter() - started)
 
     def create_calibration(self, *, patient_id: int, device_id: str, therapist_id: int, patient_limits: dict,
                            motion, duration_s: float, before_motion=None) -> Session:
@@ -374,8 +389,10 @@ class SessionManager:
             raise SessionError(409, f"device {device_id!r} has its e-stop latched; re-arm it first")
         return record, info
 
-    def _launch(self, spec: SessionCreate, *, record, info: dict, kind: str, law, settings: dict, therapist_id: int) -> Session:
+    def _launch(self, spec: SessionCreate, *, record, info: dict, kind: str, law, settings: dict, therapist_id: int,
+                checked_s: float | None = None) -> Session:
         """Claim the device, write the row, start recorder and worker, wait for the loop."""
+        started = time.perf_counter()
         simulated = bool(info.get("simulated"))
         period_s = float(info["period_s"])
         self._recordings_dir.mkdir(parents=True, exist_ok=True)
@@ -408,7 +425,7 @@ class SessionManager:
                 **settings,
             },
         )
-        runner = SessionProcess(spec=worker, zenoh_session=self._zenoh, on_finish=self._on_finish)
+        runner = SessionProcess(spec=worker, zenoh_session=self._zenoh, pool=self._workers, on_finish=self._on_finish)
         session = Session(
             session_id, spec, runner, period_s, therapist_id, recording_path, device_kind=kind, simulated=simulated,
             stability_leg=settings.get("stability_leg"), calibration_id=settings.get("calibration_id"),
@@ -419,6 +436,15 @@ class SessionManager:
             self._devices.set_busy(spec.device_id, session_id)
             self._sessions[session_id] = session
             self._trim()
+        # The device decides who controls it: another backend of the mesh may be starting
+        # a session on it right now, which this backend's memory cannot know.
+        tag = zlib.crc32(session_id.encode())
+        refused = claim_device(self._zenoh, site=self._devices.site, device_id=spec.device_id, session_tag=tag)
+        if refused is not None:
+            with self._lock:
+                self._devices.set_busy(spec.device_id, None)
+                self._sessions.pop(session_id, None)
+            raise SessionError(409, f"device {spec.device_id!r} refused the session: {refused}")
         with self._db.session() as db:
             db.add(
                 SessionRecord(
@@ -433,22 +459,31 @@ class SessionManager:
                     state="starting",
                     started_at=session.started_at,
                     recording_path=str(recording_path),
+                    backend_node=self._node_id,
                 )
             )
             db.commit()
+        row_written = time.perf_counter()
         try:
             runner.start()
         except RuntimeError as exc:  # no session runs unrecorded
             with self._lock:
                 self._devices.set_busy(spec.device_id, None)
                 self._sessions.pop(session_id, None)
+            claim_device(self._zenoh, site=self._devices.site, device_id=spec.device_id, session_tag=tag, release=True)
             raise SessionError(503, str(exc)) from exc
         # The worker process needs about a second to start and open Zenoh.
         if not runner.wait_running(WORKER_START_TIMEOUT_S):
             runner.request_stop("device sent no valid state")
             runner.join(timeout=2.0)
+            claim_device(self._zenoh, site=self._devices.site, device_id=spec.device_id, session_tag=tag, release=True)
             raise SessionError(409, f"device {spec.device_id!r} sent no valid state: {runner.stop_reason}")
         self._save(session)
+        # Where a start's time goes, for whoever wonders why one took long (no personal data).
+        log.info("session start on %s: checks %s, row %.2f s, %s, first state %.2f s", spec.device_id,
+                 "-" if checked_s is None else f"{checked_s:.2f} s", row_written - started,
+                 ", ".join(f"{k} {v:.2f} s" for k, v in runner.start_timings.items()),
+                 time.perf_counter() - runner.started_at)
         return session
 
     def _trim(self) -> None:
@@ -546,8 +581,34 @@ class SessionManager:
         session.runner.join(timeout=2.0)
         return session
 
+    def control_remote(self, *, session_id: str, request: dict, timeout_s: float = 2.0) -> dict:
+        """Send ``request`` (stop, e-stop) to a session that another backend of the mesh runs.
+
+        Through the session worker's ``control`` queryable, at whichever site it
+        runs; the caller has checked that its user may.
+
+        Raises
+        ------
+        SessionError
+            503 if no worker answered within ``timeout_s``; 409 if it refused.
+        """
+        payload = json.dumps(request).encode()
+        for reply in self._zenoh.get(keys.session_key_any_site(session_id, "control"), payload=payload, timeout=timeout_s):
+            if reply.ok is None:
+                continue
+            try:
+                answer = json.loads(reply.ok.payload.to_bytes())
+            except ValueError:
+                continue
+            if not answer.get("ok"):
+                raise SessionError(409, f"the session refused: {answer.get('error')}")
+            return answer
+        raise SessionError(503, f"no backend of the mesh runs session {session_id} (no answer within {timeout_s:.0f} s)")
+
     def stop_all(self) -> None:
+        """Stop every live session and close the idle workers (at shutdown)."""
         for s in self.list():
             if not s.runner.state.finished:
                 s.runner.request_stop("backend shutting down")
                 s.runner.join(timeout=2.0)
+        self._workers.close()

@@ -55,6 +55,19 @@ def _read(request: Request, row: SessionRecord) -> SessionRead:
     return live.read() if live is not None else read_record(row)
 
 
+LIVE_STATES = ("starting", "running")
+
+
+async def _until_ended(db: DbSession, row: SessionRecord, timeout_s: float = 3.0) -> None:
+    """Wait (a little) until the backend running the session has written its end."""
+    deadline = asyncio.get_running_loop().time() + timeout_s
+    while asyncio.get_running_loop().time() < deadline:
+        await run_in_threadpool(db.refresh, row)
+        if row.state not in LIVE_STATES:
+            return
+        await asyncio.sleep(0.1)
+
+
 def _call(fn, **kwargs):
     try:
         return fn(**kwargs)
@@ -127,6 +140,9 @@ async def stop_session(session_id: str, request: Request, db: DbSession = Depend
     row = _visible_record(db, user, session_id, treat=True)
     if _manager(request).live(session_id=session_id) is not None:
         await run_in_threadpool(_call, _manager(request).stop, session_id=session_id)
+    elif row.state in LIVE_STATES:  # run by another backend of the mesh
+        await run_in_threadpool(_call, _manager(request).control_remote, session_id=session_id, request={"type": "stop"})
+        await _until_ended(db, row)
     record(db, action="session.stop", actor=user, target_type="session", target_id=session_id, patient_id=row.patient_id, ip=client_ip(request))
     db.refresh(row)
     return _read(request, row)
@@ -138,6 +154,9 @@ async def estop_session(session_id: str, request: Request, db: DbSession = Depen
     row = _visible_record(db, user, session_id)
     if _manager(request).live(session_id=session_id) is not None:
         await run_in_threadpool(_call, _manager(request).stop, session_id=session_id, estop=True)
+    elif row.state in LIVE_STATES:  # run by another backend of the mesh: its worker latches the device
+        await run_in_threadpool(_call, _manager(request).control_remote, session_id=session_id, request={"type": "estop"})
+        await _until_ended(db, row)
     record(db, action="session.estop", actor=user, target_type="session", target_id=session_id, patient_id=row.patient_id, ip=client_ip(request))
     db.refresh(row)
     return _read(request, row)

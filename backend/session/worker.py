@@ -3,8 +3,10 @@
 The web server's Python work (JSON, WebSocket handshakes, validation) holds
 the GIL for milliseconds at a time; a 1 kHz loop sharing a process with it
 misses deadlines and trips the device's watchdog.  So each session runs its
-:class:`~backend.session.runner.SessionRunner` in a child process with its own
-Zenoh session, and talks to the web process through
+:class:`~backend.session.runner.SessionRunner` in a worker process with its own
+Zenoh session, a warm one that has opened Zenoh before the session and runs
+session after session (:mod:`backend.session.worker_pool`), and talks to the
+web process through
 
 * a pipe: ``stop`` / ``estop`` requests in, status dictionaries out (the pipe
   closing means the other side died: the worker stops, the device's watchdog
@@ -21,6 +23,7 @@ millisecond per chunk, which a 1 kHz loop in the same process cannot afford.
 from __future__ import annotations
 
 import gc
+import json
 import logging
 import threading
 import time
@@ -29,7 +32,6 @@ from multiprocessing.connection import Connection
 
 import zenoh
 
-from backend import processes
 from backend.recording.process import RecorderProcess
 from backend.session.law import LawSpec
 from backend.session.runner import SessionRunner, SessionState
@@ -45,10 +47,13 @@ from hardware.protocol.frames import (
 )
 from hardware.realtime import (
     SUPPORT_PRIORITY,
+    allowed_cpus,
     colocated_cpu,
+    make_current_thread_normal,
     make_current_thread_realtime,
     pin_process_to_cpu,
     promote_zenoh_threads,
+    set_process_cpus,
     thread_ids,
 )
 from hardware.zenoh_config import make_config
@@ -78,18 +83,54 @@ class WorkerSpec:
     metadata: dict  # kept in the recording: ids, gains, trajectory; no personal data
 
 
-def _worker_main(spec: WorkerSpec, conn: Connection) -> None:
+def _worker_main(conn: Connection, zenoh_connect: tuple[str, ...]) -> None:
+    """A warm worker: open Zenoh once, then run the sessions it is handed, one at a time.
+
+    Messages in: ``{"type": "session", "spec": WorkerSpec}``, then requests for
+    that session (``stop``, ``estop``, ``gains``, ``fault``, each with its
+    ``session_id``; one for another session is a late one and is dropped).
+    Messages out: ``{"type": "ready"}`` once Zenoh is open, ``{"type": "status",
+    ...}`` during a session, ``{"type": "idle"}`` when it is over and cleaned up.
+    The pipe closing means the web process died: the worker ends.
+    """
     logging.basicConfig(level=logging.INFO, format="%(asctime)s session-worker %(levelname)s %(message)s")
-    # Start-up (opening Zenoh, building the law, the GC pass) at the normal
-    # policy: at FIFO it would hold the CPUs away from the running sessions'
-    # frames (hardware.realtime). Only the loop and Zenoh's threads go real-time, after.
+    cpus = allowed_cpus()
+    # Opened once, before any session: a new Zenoh peer makes every peer of the
+    # mesh (devices, running workers) open a link to it, which a running session
+    # must not pay for at each start (docs/ARCHITECTURE.md, warm workers).
+    threads_before = thread_ids()
+    session = zenoh.open(make_config(mode="peer", connect=list(zenoh_connect)))
+    try:
+        conn.send({"type": "ready"})
+        while True:
+            try:
+                request = conn.recv()
+            except EOFError:
+                break
+            if request.get("type") != "session":
+                continue  # a late request for a session that has ended
+            ended = _run_session(request["spec"], session, conn, threads_before)
+            if ended == "backend gone":
+                break
+            set_process_cpus(cpus)  # the next session's device may be on another CPU
+            conn.send({"type": "idle"})
+    except (BrokenPipeError, OSError):
+        pass
+    finally:
+        session.close()
+        conn.close()
+
+
+def _run_session(spec: WorkerSpec, session: zenoh.Session, conn: Connection, threads_before: set[int]) -> str:
+    """Run one session on this worker's Zenoh session; return ``"backend gone"`` if the pipe closed."""
+    # Start-up (building the law, the GC pass) at the normal policy: at FIFO it
+    # would hold the CPUs away from the running sessions' frames (hardware.realtime).
+    make_current_thread_normal()
     # Beside a simulated device on this machine, on its CPU: a stall of that CPU
     # (the host's, see hardware.realtime) then stops both, not the worker alone.
     cpu = colocated_cpu(spec.device_info)
     if cpu is not None and pin_process_to_cpu(cpu):
         log.info("session on %s: on CPU %d, beside its device", spec.device_id, cpu)
-    threads_before = thread_ids()
-    session = zenoh.open(make_config(mode="peer", connect=list(spec.zenoh_connect)))
     runner = SessionRunner(
         session=session,
         site=spec.site,
@@ -104,28 +145,37 @@ def _worker_main(spec: WorkerSpec, conn: Connection) -> None:
         events_key=keys.session_key(spec.site, spec.session_id, "events"),
     )
     telemetry_pub = session.declare_publisher(keys.session_key(spec.site, spec.session_id, "telemetry"))
+    # Any backend of the mesh may stop or e-stop this session (its user checked there).
+    control = session.declare_queryable(keys.session_key(spec.site, spec.session_id, "control"),
+                                        lambda query: _on_control(query, runner, spec))
     gc.collect()
-    gc.freeze()  # what exists now lives as long as the worker: keep it out of GC passes
+    gc.freeze()  # what exists now lives as long as the session: keep it out of GC passes
     promote_zenoh_threads(started_since=threads_before)  # they carry the state and command frames
     # This thread shares the GIL with the loop: at a low priority it could be
     # preempted while holding it, and the loop would wait behind the CPU hogs.
     make_current_thread_realtime(SUPPORT_PRIORITY)
     runner.start()  # its loop thread makes itself real-time, above Zenoh's
     cursor, seq, last_status, last_state = 0, 0, 0.0, None
+    outcome = "ended"
     try:
         while True:
             if conn.poll(PUBLISH_INTERVAL_S):
                 try:
                     request = conn.recv()
                 except EOFError:  # no release: the device must see its controller lost
-                    request = {"type": "stop", "reason": "backend process gone", "release": False}
-                if request.get("type") == "gains":
+                    request = {"type": "stop", "reason": "backend process gone", "release": False,
+                               "session_id": spec.session_id}
+                    outcome = "backend gone"
+                kind = request.get("type")
+                if request.get("session_id") != spec.session_id:
+                    pass  # for an earlier session of this worker
+                elif kind == "gains":
                     runner.change_gains(dict(request["gains"]))
-                elif request.get("type") == "estop":
+                elif kind == "estop":
                     runner.estop(request.get("reason", "e-stop pressed"))
-                elif request.get("type") == "stop":
+                elif kind == "stop":
                     runner.request_stop(request.get("reason", "stopped by user"), release=request.get("release", True))
-                elif request.get("type") == "fault":
+                elif kind == "fault":
                     runner.fault(request.get("reason", "fault"))
             finished = runner.state.finished
             rows, cursor = runner.telemetry.since(cursor)
@@ -133,19 +183,46 @@ def _worker_main(spec: WorkerSpec, conn: Connection) -> None:
                 seq += 1
                 telemetry_pub.put(encode(TelemetryFrame(seq, time.time_ns(), rows)))
             now = time.monotonic()
-            if finished or runner.state != last_state or now - last_status >= STATUS_INTERVAL_S:
+            if outcome != "backend gone" and (finished or runner.state != last_state or now - last_status >= STATUS_INTERVAL_S):
                 last_state, last_status = runner.state, now
                 try:
-                    conn.send(runner.status())
+                    conn.send({"type": "status", "session_id": spec.session_id, **runner.status()})
                 except (BrokenPipeError, OSError):
                     runner.request_stop("backend process gone", release=False)
+                    outcome = "backend gone"
             if finished:
                 break
     finally:
         runner.request_stop("worker exiting")
         runner.join(timeout=2.0)
-        session.close()
-        conn.close()
+        telemetry_pub.undeclare()
+        control.undeclare()
+        gc.unfreeze()  # this session's objects may be collected again
+    return outcome
+
+
+def _on_control(query: zenoh.Query, runner: SessionRunner, spec: WorkerSpec) -> None:
+    """The session's ``control`` queryable: ``{"type": "stop" | "estop" | "status", "reason": ...}``.
+
+    The backend that asks has checked its user may (the records are shared);
+    the answer is the session's status after the request was taken. Gain
+    changes are not taken here: their stability check needs the law's kind
+    context, which the hosting backend has (see docs/ARCHITECTURE.md).
+    """
+    try:
+        request = json.loads(query.payload.to_bytes()) if query.payload is not None else {}
+        kind = request.get("type", "status")
+        reason = str(request.get("reason", ""))[:200]
+        if kind == "stop":
+            runner.request_stop(reason or "stopped from another backend")
+        elif kind == "estop":
+            runner.estop(reason or "e-stop from another backend")
+        elif kind != "status":
+            raise ValueError(f"unknown request {kind!r}")
+        reply = {"ok": True, "device_id": spec.device_id, "period_s": spec.period_s, **runner.status()}
+    except (ValueError, TypeError, AttributeError) as exc:
+        reply = {"ok": False, "error": str(exc)}
+    query.reply(query.key_expr, json.dumps(reply).encode())
 
 
 class SessionProcess:
@@ -156,8 +233,9 @@ class SessionProcess:
     from the status messages and telemetry the worker sends.
     """
 
-    def __init__(self, *, spec: WorkerSpec, zenoh_session: zenoh.Session, on_finish=None):
+    def __init__(self, *, spec: WorkerSpec, zenoh_session: zenoh.Session, pool, on_finish=None):
         self.spec = spec
+        self.pool = pool  # backend.session.worker_pool.WorkerPool: where the worker comes from and goes back
         self.period_s = spec.period_s
         self.zenoh = zenoh_session
         self.on_finish = on_finish
@@ -174,6 +252,8 @@ class SessionProcess:
         self._finished = threading.Event()
         self._send_lock = threading.Lock()
         self._conn = None  # the worker's pipe, from start() on
+        self.start_timings: dict[str, float] = {}  # s per step of start(), for the start's log line
+        self.started_at = time.perf_counter()
 
     def start(self) -> None:
         """Start the recorder process, then (once it listens) the worker.
@@ -184,6 +264,7 @@ class SessionProcess:
             If the recorder does not come up: no session runs unrecorded.
         """
         spec = self.spec
+        t0 = time.perf_counter()
         self.recorder = RecorderProcess(
             path=spec.recording_path,
             session_id=spec.session_id,
@@ -197,8 +278,7 @@ class SessionProcess:
             on_failure=lambda reason: self.fault(f"recording failed: {reason}"),
         )
         self.recorder.start()
-        ctx = processes.context()  # never a fork of the threaded server; fast (backend.processes)
-        self._conn, child = ctx.Pipe()
+        t1 = time.perf_counter()
         self._telemetry_sub = self.zenoh.declare_subscriber(
             keys.session_key(self.spec.site, self.spec.session_id, "telemetry"), self._on_telemetry
         )
@@ -206,11 +286,15 @@ class SessionProcess:
             from backend.emg.live import EmgRelay  # scipy: the web process needs it, the loop's process not
 
             self.emg = EmgRelay.for_device(spec.device_info)  # listens once the loop runs (see _read_status)
-        self._process = ctx.Process(
-            target=_worker_main, args=(self.spec, child), name=f"session-{self.spec.device_id}", daemon=True
-        )
-        self._process.start()
-        child.close()
+        try:
+            self._worker = self.pool.acquire()
+        except RuntimeError:
+            self.recorder.stop()
+            raise
+        self._conn = self._worker.conn
+        self._send({"type": "session", "spec": spec})
+        self.started_at = time.perf_counter()
+        self.start_timings = {"recorder": t1 - t0, "worker": self.started_at - t1}
         self._reader = threading.Thread(target=self._read_status, name="session-status", daemon=True)
         self._reader.start()
         if self.recorder.failure is not None:  # failed before the worker could be told
@@ -233,6 +317,8 @@ class SessionProcess:
                 status = self._conn.recv()
             except (EOFError, OSError):
                 break
+            if status.get("type") != "status" or status.get("session_id") != self.spec.session_id:
+                continue
             self.status = status
             self.state = SessionState(status["state"])
             self.stop_reason = status["stop_reason"]
@@ -244,10 +330,16 @@ class SessionProcess:
                 self._running.set()
             if self.state.finished:
                 break
-        self._process.join(timeout=5.0)
+        clean = self.state.finished and self._wait_idle()
+        with self._send_lock:
+            self._conn = None  # the pipe is the next session's now: nothing more from this one
+        if clean:
+            self.pool.release(self._worker)
+        else:
+            self.pool.discard(self._worker)
         if not self.state.finished:
             self.state = SessionState.FAULTED
-            self.stop_reason = f"session worker exited (code {self._process.exitcode})"
+            self.stop_reason = f"session worker exited (code {self._worker.process.exitcode})"
         try:
             self._telemetry_sub.undeclare()
         except Exception:  # the Zenoh session may already be closed at shutdown
@@ -260,13 +352,24 @@ class SessionProcess:
             self.on_finish(self)
         self._finished.set()
 
+    def _wait_idle(self, timeout_s: float = 5.0) -> bool:
+        """After the last status: wait for the worker's ``idle`` (cleaned up, ready for another session)."""
+        deadline = time.monotonic() + timeout_s
+        try:
+            while self._conn.poll(max(0.0, deadline - time.monotonic())):
+                if self._conn.recv().get("type") == "idle":
+                    return True
+        except (EOFError, OSError):
+            pass
+        return False
+
     def _send(self, message: dict) -> None:
         with self._send_lock:
             conn = self._conn
             if conn is None:
                 return  # not started yet (start() passes on a recording failure itself)
             try:
-                conn.send(message)
+                conn.send({"session_id": self.spec.session_id, **message})
             except (BrokenPipeError, OSError):
                 pass  # the worker is gone; its exit is reported by the reader
 

@@ -1,4 +1,10 @@
-"""Command line of a device node: ``rehab device --kind pneumatic --id rig-1``."""
+"""Command line of a device node: ``rehab device --kind pneumatic --id rig-1``.
+
+In a router mesh with mutual TLS the node presents its device certificate to its
+site's router: ``--tls-ca``, ``--tls-cert``, ``--tls-key`` (or the
+``REHAB_ZENOH_TLS_*`` variables, :func:`hardware.zenoh_config.tls_from_env`), and
+is then a Zenoh client of that router.
+"""
 
 from __future__ import annotations
 
@@ -7,14 +13,16 @@ import logging
 import signal
 import threading
 
+import zenoh
+
 from hardware.node.plant import CABLE_PERIOD_S, KNEE_EXO_PERIOD_S, make_plant, parse_leg_parameters
 from hardware.node.runtime import DeviceNode
 from hardware.profiles import load_rig_profile
 from hardware.protocol.keys import DEFAULT_SITE
 from hardware.realtime import choose_cpu, pin_process_to_cpu
-from hardware.zenoh_config import DEFAULT_ROUTER_ENDPOINT, make_config
+from hardware.zenoh_config import DEFAULT_ROUTER_ENDPOINT, TlsFiles, make_config, tls_from_env
 
-__all__ = ["add_arguments", "run", "main"]
+__all__ = ["add_arguments", "main", "run", "zenoh_config"]
 
 DEFAULT_PERIODS_S = {"pneumatic": 0.016, "knee_exo": KNEE_EXO_PERIOD_S, "cable": CABLE_PERIOD_S}
 
@@ -28,10 +36,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--connect", action="append", default=None, help=f"Zenoh endpoint of a router [{DEFAULT_ROUTER_ENDPOINT}]"
     )
     parser.add_argument(
-        "--zenoh-mode", choices=("peer", "client"), default="peer",
+        "--zenoh-mode", choices=("peer", "client"), default=None,
         help="peer: direct links to the session workers; client: everything through the router it connects to"
-             " (a device behind its site's router) [peer]",
+             " (a device behind its site's router) [peer; client with TLS, which allows no peer]",
     )
+    parser.add_argument("--tls-ca", default=None, metavar="FILE",
+                        help="root CA certificate of the router mesh (PEM) [REHAB_ZENOH_TLS_CA]")
+    parser.add_argument("--tls-cert", default=None, metavar="FILE",
+                        help="this device's certificate, CN device:<site>:<id> (rehab certs issue) [REHAB_ZENOH_TLS_CERT]")
+    parser.add_argument("--tls-key", default=None, metavar="FILE", help="its private key [REHAB_ZENOH_TLS_KEY]")
     parser.add_argument("--profile", default="seed-002", help="rig profile (hardware/profiles) [seed-002]")
     parser.add_argument(
         "--patient",
@@ -67,6 +80,32 @@ def _cpu(value: str, name: str) -> int | None:
         raise SystemExit(f"--cpu: expected a CPU number, 'auto' or 'none', not {value!r}") from None
 
 
+def zenoh_config(args: argparse.Namespace) -> zenoh.Config:
+    """The node's Zenoh config from its arguments: TLS from ``--tls-*``, else the environment.
+
+    Raises
+    ------
+    SystemExit
+        On ``--zenoh-mode peer`` with TLS (a peer would link past the router's
+        access control), or incomplete or missing TLS files.
+    """
+    given = (getattr(args, "tls_ca", None), getattr(args, "tls_cert", None), getattr(args, "tls_key", None))
+    try:
+        if any(given):
+            if not given[0]:
+                raise ValueError("--tls-cert and --tls-key need --tls-ca")
+            tls = TlsFiles(*given)
+        else:
+            tls = tls_from_env()
+        mode = args.zenoh_mode or ("client" if tls else "peer")
+        if tls and mode != "client":
+            raise ValueError("over TLS a device is a Zenoh client of its site's router (--zenoh-mode client):"
+                             " a peer would link to others directly, past the router's access control")
+        return make_config(mode=mode, connect=args.connect or [DEFAULT_ROUTER_ENDPOINT], tls=tls)
+    except (ValueError, FileNotFoundError) as exc:
+        raise SystemExit(f"rehab device: {exc}") from None
+
+
 def run(args: argparse.Namespace) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
     period_s = args.period_s or DEFAULT_PERIODS_S[args.kind]
@@ -80,7 +119,7 @@ def run(args: argparse.Namespace) -> int:
             raise SystemExit(f"--leg: {exc}") from None
     profile = load_rig_profile(args.profile)
     plant = make_plant(args.kind, period_s=period_s, profile=profile, patient=args.patient, seed=args.seed, leg=leg)
-    config = make_config(mode=args.zenoh_mode, connect=args.connect or [DEFAULT_ROUTER_ENDPOINT])
+    config = zenoh_config(args)
     cpu = _cpu(args.cpu, f"{args.site}/{args.device_id}")
     if cpu is not None and not pin_process_to_cpu(cpu):
         cpu = None

@@ -79,6 +79,10 @@ EMG_BLOCK_S = 0.02
 #: Length of the DAQ sample blocks a node publishes on ``samples`` [s] (the
 #: pneumatic rig's 16 ms period: one block of 16 samples a period).
 SAMPLES_BLOCK_S = 0.02
+#: A granted claim keeps the device for its session this long, until that session's
+#: first command: a worker on a loaded machine takes seconds to start, and a start
+#: that failed without giving the claim back frees the device after it.
+CLAIM_HOLD_S = 20.0
 
 
 @dataclass
@@ -103,6 +107,12 @@ class NodeStatus:
     safe_state_since_device_s: float | None = None
     last_command_device_s: float | None = None
     owner_tag: int | None = None
+    # A session that was granted the device (its `claim` queryable) and has not
+    # commanded yet: until claim_until_monotonic no other session may take it.
+    claim_tag: int | None = None
+    claim_until_monotonic: float = 0.0
+    claims_granted: int = 0
+    claims_refused: int = 0
     # Longest interval between two valid commands of one owner, and how many
     # intervals exceeded two periods: where a watchdog trip would come from.
     command_gap_max_s: float = 0.0
@@ -188,6 +198,7 @@ class DeviceNode:
         self._command_sub = s.declare_subscriber(key("command"), self._on_command)
         self._estop_sub = s.declare_subscriber(key("estop"), self._on_estop)
         self._info_q = s.declare_queryable(key("info"), self._on_info)
+        self._claim_q = s.declare_queryable(key("claim"), self._on_claim)
         # Hints to a simulator (the cable robot's relaxed patient): only plants that take them.
         self._config_q = s.declare_queryable(key("config"), self._on_config) if hasattr(self.plant, "configure") else None
         self._token = s.liveliness().declare_token(key("alive"))
@@ -240,6 +251,12 @@ class DeviceNode:
             if st.owner_tag is not None and frame.session_tag != st.owner_tag and not owner_gone:
                 st.commands_foreign += 1
                 return
+            if st.claim_tag is not None:
+                if frame.session_tag != st.claim_tag and time.monotonic() < st.claim_until_monotonic:
+                    st.commands_foreign += 1  # the device is promised to another session
+                    return
+                if frame.session_tag == st.claim_tag:
+                    st.claim_tag = None  # taken up: from here the owner check holds
             if frame.flags & CommandFlags.RELEASE:
                 # Honoured whatever its age: it only sends the device to its safe state.
                 if frame.session_tag == st.owner_tag:
@@ -314,6 +331,8 @@ class DeviceNode:
                         "commands_foreign": st.commands_foreign,
                         "commands_late": st.commands_late,
                         "releases": st.releases,
+                        "claims_granted": st.claims_granted,
+                        "claims_refused": st.claims_refused,
                         "command_gap_max_s": st.command_gap_max_s,
                         "command_gaps_over_2_periods": st.command_gaps_over_2_periods,
                         "command_age_max_periods": st.command_age_max_periods,
@@ -330,6 +349,50 @@ class DeviceNode:
                 }
             )
         query.reply(query.key_expr, json.dumps(info).encode())
+
+    def _on_claim(self, query: zenoh.Query) -> None:
+        """Grant the device to one session at a time: the arbiter when several backends start sessions.
+
+        Request ``{"session_tag": T}`` (or ``{"session_tag": T, "action": "release"}``
+        to give back a claim that was not taken up). Granted when no other session
+        owns the device (not released, and commanding it within the watchdog
+        time) or holds a claim younger than :data:`CLAIM_HOLD_S`, and the e-stop
+        is not latched.
+        """
+        try:
+            request = json.loads(query.payload.to_bytes()) if query.payload is not None else {}
+            tag = int(request["session_tag"])
+            action = request.get("action", "claim")
+            if action not in ("claim", "release"):
+                raise ValueError(f"unknown action {action!r}")
+        except (ValueError, KeyError, TypeError) as exc:  # json's errors are ValueErrors too
+            query.reply(query.key_expr, json.dumps({"granted": False, "error": f"bad claim: {exc}"}).encode())
+            return
+        now = time.monotonic()
+        with self._lock:
+            st = self.status
+            if action == "release":
+                if st.claim_tag == tag:
+                    st.claim_tag = None
+                reply = {"granted": False, "released": True}
+            elif st.estop_latched:
+                st.claims_refused += 1
+                reply = {"granted": False, "error": "e-stop latched"}
+            elif st.owner_tag is not None and st.owner_tag != tag and not st.released and (
+                not st.watchdog_tripped  # the loop still applies its commands
+                # or its command was just taken, before the loop's next period cleared the trip
+                or (st.last_command_monotonic is not None and now - st.last_command_monotonic < self.watchdog_s)
+            ):
+                st.claims_refused += 1
+                reply = {"granted": False, "error": "controlled by another session"}
+            elif st.claim_tag is not None and st.claim_tag != tag and now < st.claim_until_monotonic:
+                st.claims_refused += 1
+                reply = {"granted": False, "error": "claimed by another session that is starting"}
+            else:
+                st.claim_tag, st.claim_until_monotonic = tag, now + CLAIM_HOLD_S
+                st.claims_granted += 1
+                reply = {"granted": True}
+        query.reply(query.key_expr, json.dumps(reply).encode())
 
     def _on_config(self, query: zenoh.Query) -> None:
         try:

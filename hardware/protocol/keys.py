@@ -23,7 +23,7 @@ DEFAULT_SITE = "demo"
 # ``samples``: a device's DAQ blocks at its own sampling rate (faster than the
 # control period), encoded as EmgFrame (n_channels, n_samples); the channels are
 # named in the device info's "samples" entry.
-DEVICE_TOPICS = ("alive", "info", "state", "emg", "samples", "command", "estop", "config")
+DEVICE_TOPICS = ("alive", "info", "state", "emg", "samples", "command", "estop", "config", "claim")
 
 # Zenoh reserves '*', '$', '?', '#' and '/' in key expressions; ids stay plain.
 _NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
@@ -73,3 +73,8 @@ def parse_device_key(key: str) -> tuple[str, str, str]:
 def session_key(site: str, session_id: str, topic: str = "telemetry") -> str:
     """Key of a session topic, e.g. ``rehab/demo/sessions/<id>/telemetry``."""
     return f"rehab/{validate_name(site)}/sessions/{validate_name(session_id)}/{topic}"
+
+
+def session_key_any_site(session_id: str, topic: str = "control") -> str:
+    """Key expression of a session topic at whichever site runs it (session ids are UUIDs)."""
+    return f"rehab/*/sessions/{validate_name(session_id)}/{topic}"

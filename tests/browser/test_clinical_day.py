@@ -4,8 +4,8 @@ For the pneumatic rig, the knee exoskeleton and the cable robot in turn: the
 session is started from the New session page with its defaults, watched live,
 stopped and reviewed (the clinician's summary first, equal to the API's; the
 engineering details folded, and remembered when opened) and its PDF report
-downloaded; then the Progress
-page shows the three sessions, one section per device kind.
+downloaded; then the Progress page shows the three sessions, one section per
+device kind, the knee's EMG in volts with the notice that no reference exists.
 """
 
 from __future__ import annotations
@@ -41,7 +41,7 @@ def _run_one(page, backend, device_id: str, kind: str) -> str:
     session_id = page.url.rsplit("/", 1)[1]
     expect(page.get_by_test_id("session-state")).to_have_text("running", timeout=20_000)
     # Watched live: the first chart of the kind's layout fills.
-    page.wait_for_function("document.querySelector('[data-testid=live-chart], [data-testid^=live-chart-]')?.dataset.samples > 100", timeout=20_000)
+    page.wait_for_function("() => document.querySelector('[data-testid=live-chart], [data-testid^=live-chart-]')?.dataset.samples > 100", timeout=20_000)
     page.get_by_test_id("btn-stop").click()
     expect(page.get_by_test_id("session-state")).to_have_text("stopped", timeout=10_000)
     return session_id
@@ -111,6 +111,10 @@ def test_a_day_on_three_devices_then_the_patients_progress(backend, device_proce
         expect(section).to_have_attribute("data-sessions", "1", timeout=30_000)
         expect(section.locator(f"[data-session-id='{sessions[kind]}']")).to_be_visible()
         expect(section.locator("figure").first).to_have_attribute("data-points", "1")
+    # No reference contraction for this patient: the knee's EMG in volts, and why.
+    expect(page.get_by_test_id("progress-emg")).to_have_attribute("data-basis", "volts")
+    expect(page.get_by_test_id("progress-chart-knee_exo-emg").locator("figcaption")).to_contain_text("[µV]")
+    expect(page.get_by_test_id("progress-emg-notice")).to_contain_text("No MVC reference recorded: EMG in volts.")
     _keep(page, tmp_path, "progress.png")
     rows = backend.client.get(f"/api/patients/{backend.patient_id}/progress").json()
     assert sorted(r["device_kind"] for r in rows) == sorted(k for _d, k in DEVICES)

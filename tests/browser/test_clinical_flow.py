@@ -68,7 +68,7 @@ def test_therapist_runs_and_reviews_a_session_and_a_viewer_cannot_start_one(back
     page.get_by_test_id("field-frequency").fill("0.5")
     page.get_by_test_id("btn-start-session").click()
     expect(page.get_by_test_id("session-state")).to_have_text("running", timeout=15_000)
-    page.wait_for_function("document.querySelector('[data-testid=live-chart]')?.dataset.samples > 100", timeout=10_000)
+    page.wait_for_function("() => document.querySelector('[data-testid=live-chart]')?.dataset.samples > 100", timeout=10_000)
     page.get_by_test_id("btn-stop").click()
     expect(page.get_by_test_id("session-state")).to_have_text("stopped", timeout=5_000)
 
@@ -76,7 +76,7 @@ def test_therapist_runs_and_reviews_a_session_and_a_viewer_cannot_start_one(back
     page.get_by_test_id("link-review").click()
     chart = page.get_by_test_id("review-chart-x_m")
     expect(chart).to_be_visible(timeout=10_000)
-    page.wait_for_function("document.querySelector('[data-testid=review-chart-x_m]')?.dataset.points > 50", timeout=10_000)
+    page.wait_for_function("() => document.querySelector('[data-testid=review-chart-x_m]')?.dataset.points > 50", timeout=10_000)
     page.screenshot(path=str(tmp_path / "review-session.png"), full_page=True)
     if os.environ.get("REHAB_SCREENSHOT_DIR"):  # refresh the screenshot committed under docs/
         shutil.copy(tmp_path / "review-session.png", Path(os.environ["REHAB_SCREENSHOT_DIR"]) / "review-session.png")

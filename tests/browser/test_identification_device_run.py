@@ -73,7 +73,7 @@ def test_identify_the_leg_on_the_rig_step_by_step_then_stop_a_run(backend, devic
     expect(page.get_by_test_id("device-step-state-0")).to_contain_text("exciting")
     expect(page.get_by_test_id("device-run-percent")).to_contain_text("% of the run")
     page.wait_for_function(
-        "Number(document.querySelector('[data-testid=device-live-chart]')?.dataset.points) > 10", timeout=60_000)
+        "() => Number(document.querySelector('[data-testid=device-live-chart]')?.dataset.points) > 10", timeout=60_000)
     expect(page.get_by_test_id("device-live-chart").locator("canvas")).to_be_visible()
     page.screenshot(path=str(tmp_path / "identification-device-run-exciting.png"))
 

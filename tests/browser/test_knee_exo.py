@@ -67,7 +67,7 @@ def _samples(page, test_id: str) -> int:
 
 def _wait_samples(page, test_id: str, above: int, timeout_ms: int = 15_000) -> None:
     page.wait_for_function(
-        f"(document.querySelector('[data-testid=\"{test_id}\"]')?.dataset.samples ?? 0) > {above}", timeout=timeout_ms
+        f"() => (document.querySelector('[data-testid=\"{test_id}\"]')?.dataset.samples ?? 0) > {above}", timeout=timeout_ms
     )
 
 
@@ -129,7 +129,7 @@ def test_knee_session_live_with_emg_then_review(backend, exo_device, page, tmp_p
         cells = row.locator("td").all_inner_texts()
         assert all(float(c.split(" / ")[0]) > 0 for c in cells[:3]), cells
     page.wait_for_function(
-        "document.querySelector('[data-testid=\"review-emg-vastus_medialis\"]')?.dataset.points > 100", timeout=30_000
+        "() => document.querySelector('[data-testid=\"review-emg-vastus_medialis\"]')?.dataset.points > 100", timeout=30_000
     )
     expect(page.get_by_test_id("emg-review-gaps")).to_have_text("No gaps.")
 
@@ -161,7 +161,7 @@ def test_design_page_draws_bode_plots_and_the_bands(backend, page, tmp_path):
     page.get_by_test_id("nav-design").click()
     expect(page).to_have_url(backend.url + "/assist/design")
     for chart in ("design-bode-magnitude", "design-bode-phase", "design-assistance"):
-        page.wait_for_function(f"document.querySelector('[data-testid=\"{chart}\"]')?.dataset.points > 300", timeout=30_000)
+        page.wait_for_function(f"() => document.querySelector('[data-testid=\"{chart}\"]')?.dataset.points > 300", timeout=30_000)
     bands = page.get_by_test_id("design-bands")
     for name in ("slow", "normal", "fast", "ofac"):
         expect(bands.get_by_test_id(f"design-band-{name}")).to_be_visible()

@@ -59,7 +59,7 @@ def test_watch_and_estop_a_session(backend, device_process, page, tmp_path):
     state = page.get_by_test_id("session-state")
     playwright.expect(state).to_have_text("running", timeout=10_000)
     page.wait_for_function(
-        "document.querySelector('[data-testid=live-chart]')?.dataset.samples > 50", timeout=10_000
+        "() => document.querySelector('[data-testid=live-chart]')?.dataset.samples > 50", timeout=10_000
     )
     # The therapist's Gains card (issue 5) loads its stability map meanwhile; the
     # map is computed off the web process, so the chart keeps growing.

@@ -33,7 +33,7 @@ def test_the_live_page_raises_its_alarm_within_1_s_of_the_backend_dying(backend,
     assert r.status_code == 201, r.text
     page.goto(backend.url + f"/session/{r.json()['id']}")
     playwright.expect(page.get_by_test_id("session-state")).to_have_text("running", timeout=15_000)
-    page.wait_for_function("document.querySelector('[data-testid=live-chart]')?.dataset.samples > 20", timeout=15_000)
+    page.wait_for_function("() => document.querySelector('[data-testid=live-chart]')?.dataset.samples > 20", timeout=15_000)
     peer = device_peer(backend)  # reaches the node directly once the router is gone
     # The page's clock just before the kill and at the alarm's first drawing.
     page.evaluate("""() => {

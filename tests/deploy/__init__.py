@@ -1,0 +1,1 @@
+"""Deployment beyond one machine: the reverse proxy, routers, several backends."""

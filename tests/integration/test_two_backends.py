@@ -1,0 +1,142 @@
+"""Two backends of one site on one PostgreSQL, over one Zenoh mesh (issue 15, item 4).
+
+* the device arbitrates: two backends racing to start a session on it get one 201 and one 409;
+* a backend stops or e-stops a session that the other one runs (its worker's ``control``
+  queryable), and the device latches;
+* a backend that starts while the other runs a session leaves that session alone (its
+  start-up marks only its own orphaned sessions).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+import uuid
+
+import pytest
+
+from hardware.node.cli import DEFAULT_PERIODS_S
+from hardware.node.plant import make_plant
+from hardware.node.runtime import DeviceNode
+from hardware.profiles import load_rig_profile
+from hardware.zenoh_config import make_config
+from tests.conftest import Backend
+from tests.integration.helpers import start_session
+
+
+@pytest.fixture(scope="module")
+def two_backends(postgres_server):
+    """Started once for the module (two backends take tens of seconds on a busy machine);
+    each test leaves the device free and gets a fresh one (``rig``)."""
+    site = f"t{uuid.uuid4().hex[:10]}"
+    url = postgres_server.create_database()
+    a = Backend(site, database_url=url)
+    b = None
+    try:
+        # b is a router of the same site meshed with a's: the device is reached through it.
+        b = Backend(site, database_url=url, user_ids=a.user_ids, extra_env={"REHAB_ZENOH_CONNECT": a.zenoh_endpoint})
+        yield a, b
+    finally:
+        if b is not None:
+            b.close()
+        a.close()
+
+
+def _rig(backend: Backend) -> DeviceNode:
+    """A simulated rig attached to ``backend``'s router, started."""
+    plant = make_plant("pneumatic", period_s=DEFAULT_PERIODS_S["pneumatic"], profile=load_rig_profile("seed-002"))
+    node = DeviceNode(plant, device_id="rig-1", site=backend.site,
+                      zenoh_config=make_config(mode="peer", connect=[backend.zenoh_endpoint]))
+    node.start()
+    return node
+
+
+@pytest.fixture
+def rig(two_backends):
+    """A simulated rig on backend a's router, seen online by both backends."""
+    a, b = two_backends
+    node = _rig(a)
+    try:
+        a.wait_device("rig-1", timeout_s=30.0)
+        b.wait_device("rig-1", timeout_s=30.0)
+        yield node
+    finally:
+        node.stop()
+
+
+def test_two_backends_racing_for_one_device_get_one_201_and_one_409(two_backends, rig):
+    a, b = two_backends
+    answers: dict[str, object] = {}
+    go = threading.Barrier(2)
+
+    def start(name: str, backend: Backend) -> None:
+        go.wait()
+        answers[name] = backend.client.post("/api/sessions", json={
+            "patient_id": backend.patient_id, "device_id": "rig-1", "mode": "active-assisted",
+            "gains": {"K_ad_N_per_m": 15000.0, "C_ad_N_s_per_m": 15.0, "M_ad_kg": 0.0},
+            "trajectory": {"kind": "hold"},
+        })
+
+    threads = [threading.Thread(target=start, args=(n, x)) for n, x in (("a", a), ("b", b))]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(timeout=120)
+    codes = sorted(answers[n].status_code for n in ("a", "b"))
+    assert codes == [201, 409], {n: (r.status_code, r.text[:200]) for n, r in answers.items()}
+    refused = next(r for r in answers.values() if r.status_code == 409)
+    print(f"refused start: {refused.json()['detail']}")
+    assert "rig-1" in refused.json()["detail"]
+    winner_name = next(n for n, r in answers.items() if r.status_code == 201)
+    winner = {"a": a, "b": b}[winner_name]
+    winner.client.post(f"/api/sessions/{answers[winner_name].json()['id']}/stop")
+
+
+def test_a_backend_estops_a_session_the_other_runs_and_the_device_latches(two_backends, rig):
+    a, b = two_backends
+    session = start_session(a)
+    assert b.client.get(f"/api/sessions/{session['id']}").json()["state"] == "running"  # the shared records
+    sent = time.monotonic()
+    r = b.client.post(f"/api/sessions/{session['id']}/estop")
+    assert r.status_code == 200, r.text
+    deadline = time.monotonic() + 10.0
+    while not rig.status.estop_latched:
+        assert time.monotonic() < deadline, "the device did not latch its e-stop"
+        time.sleep(0.005)
+    latched_s = time.monotonic() - sent
+    print(f"e-stop through the other backend: device latched {latched_s * 1e3:.0f} ms after the request was sent")
+    final = a.client.get(f"/api/sessions/{session['id']}").json()
+    assert final["state"] == "estopped", final
+    assert b.client.get(f"/api/sessions/{session['id']}").json()["state"] == "estopped"
+    # Audited where it was asked for, with who asked.
+    admin = b.login("admin")
+    entries = admin.get("/api/audit", params={"action": "session.estop"}).json()
+    assert any(e["target_id"] == session["id"] for e in entries["entries"])
+
+
+def test_a_stop_through_the_other_backend_ends_the_session_and_an_unknown_one_is_a_404(two_backends, rig):
+    a, b = two_backends
+    session = start_session(a)
+    r = b.client.post(f"/api/sessions/{session['id']}/stop")
+    assert r.status_code == 200, r.text
+    assert r.json()["state"] == "stopped", r.json()
+    assert b.client.post("/api/sessions/00000000-0000-0000-0000-000000000000/stop").status_code == 404
+
+
+def test_a_backend_starting_beside_a_running_session_leaves_it_running(site, postgres_server):
+    url = postgres_server.create_database()
+    a = Backend(site, database_url=url)
+    node = _rig(a)
+    b = None
+    try:
+        a.wait_device("rig-1", timeout_s=30.0)
+        session = start_session(a)
+        b = Backend(site, database_url=url, user_ids=a.user_ids, extra_env={"REHAB_ZENOH_CONNECT": a.zenoh_endpoint})
+        time.sleep(1.0)
+        assert a.client.get(f"/api/sessions/{session['id']}").json()["state"] == "running"
+        a.client.post(f"/api/sessions/{session['id']}/stop")
+    finally:
+        if b is not None:
+            b.close()
+        node.stop()
+        a.close()
