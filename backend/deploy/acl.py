@@ -350,27 +350,9 @@ def router_config(
     return config
 
 
-def client_config(*, connect: Sequence[str], ca_certificate: str, certificate: str | None, private_key: str | None) -> dict[str, Any]:
-    """A Zenoh *client*'s config for a router of the mesh, with its certificate.
-
-    Parameters
-    ----------
-    connect : sequence of str
-        The router's endpoints, ``tls/host:port``.
-    ca_certificate : str
-        The CA that signed the router's certificate.
-    certificate, private_key : str or None
-        The node's own (``rehab certs issue``); ``None`` for none (the router
-        then refuses the link).
-
-    Returns
-    -------
-    dict
-        JSON-serialisable; ``zenoh.Config.from_json5(json.dumps(...))`` opens it.
-    """
-    # One definition for the tests' clients and the nodes (hardware.zenoh_config).
-    return tls_client_config(connect=connect, ca_certificate=ca_certificate, certificate=certificate,
-                             private_key=private_key)
+#: A Zenoh *client*'s config for a router of the mesh, with its certificate: the
+#: nodes' own (hardware.zenoh_config), so the tests' clients are configured as they are.
+client_config = tls_client_config
 
 
 #: The placeholders of the committed examples (deploy/zenoh/site-<s>-router.json5).

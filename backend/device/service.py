@@ -18,13 +18,25 @@ import zenoh
 
 from hardware.protocol import keys
 
-__all__ = ["DeviceRecord", "DeviceRegistry", "DeviceConfigError", "configure_device"]
+__all__ = ["DeviceRecord", "DeviceRegistry", "DeviceConfigError", "ask_json", "claim_device", "configure_device"]
 
 log = logging.getLogger(__name__)
 
 
 class DeviceConfigError(ValueError):
     """A device refused a ``config`` request, or did not answer it (the message says which)."""
+
+
+def ask_json(zenoh_session, key: str, request: dict, *, timeout_s: float) -> dict | None:
+    """Query ``key`` with ``request`` as JSON; the first JSON answer, None if none came in ``timeout_s``."""
+    for reply in zenoh_session.get(key, payload=json.dumps(request).encode(), timeout=timeout_s):
+        if reply.ok is None:
+            continue
+        try:
+            return json.loads(reply.ok.payload.to_bytes())
+        except ValueError:  # not JSON: not an answer of ours
+            continue
+    return None
 
 
 def configure_device(zenoh_session, *, site: str, device_id: str, request: dict, what: str, timeout_s: float = 2.0) -> dict:
@@ -37,19 +49,12 @@ def configure_device(zenoh_session, *, site: str, device_id: str, request: dict,
     DeviceConfigError
         The node answered with an error, or no node confirmed within ``timeout_s``.
     """
-    replies = zenoh_session.get(keys.device_key(site, device_id, "config"), payload=json.dumps(request).encode(),
-                                timeout=timeout_s)
-    for reply in replies:
-        if reply.ok is None:
-            continue
-        try:
-            answer = json.loads(reply.ok.payload.to_bytes())
-        except ValueError:
-            continue
-        if answer.get("ok"):
-            return answer.get("applied")
-        raise DeviceConfigError(f"device {device_id!r} refused {what}: {answer.get('error')}")
-    raise DeviceConfigError(f"device {device_id!r} did not confirm {what}")
+    answer = ask_json(zenoh_session, keys.device_key(site, device_id, "config"), request, timeout_s=timeout_s)
+    if answer is None:
+        raise DeviceConfigError(f"device {device_id!r} did not confirm {what}")
+    if answer.get("ok"):
+        return answer.get("applied")
+    raise DeviceConfigError(f"device {device_id!r} refused {what}: {answer.get('error')}")
 
 
 def claim_device(zenoh_session, *, site: str, device_id: str, session_tag: int, release: bool = False,
@@ -67,15 +72,8 @@ def claim_device(zenoh_session, *, site: str, device_id: str, session_tag: int, 
     """
     request = {"session_tag": int(session_tag), "action": "release" if release else "claim"}
     for _ in range(attempts):  # a query lost on a lossy link is asked again
-        replies = zenoh_session.get(keys.device_key(site, device_id, "claim"), payload=json.dumps(request).encode(),
-                                    timeout=timeout_s)
-        for reply in replies:
-            if reply.ok is None:
-                continue
-            try:
-                answer = json.loads(reply.ok.payload.to_bytes())
-            except ValueError:
-                continue
+        answer = ask_json(zenoh_session, keys.device_key(site, device_id, "claim"), request, timeout_s=timeout_s)
+        if answer is not None:
             if answer.get("granted") or (release and answer.get("released")):
                 return None
             return str(answer.get("error", "refused"))

@@ -7,7 +7,6 @@ process that ran it and can be reviewed later.
 
 from __future__ import annotations
 
-import json
 import logging
 import shutil
 import threading
@@ -22,7 +21,7 @@ import zenoh
 from sqlalchemy import select
 
 from backend.database.core import Database
-from backend.device.service import DeviceRegistry, claim_device
+from backend.device.service import DeviceRegistry, ask_json, claim_device
 from backend.patient.service import PatientNotFound, visible_patient
 from backend.session.admittance import InnerPdGains
 from backend.session.errors import SessionError
@@ -592,18 +591,12 @@ class SessionManager:
         SessionError
             503 if no worker answered within ``timeout_s``; 409 if it refused.
         """
-        payload = json.dumps(request).encode()
-        for reply in self._zenoh.get(keys.session_key_any_site(session_id, "control"), payload=payload, timeout=timeout_s):
-            if reply.ok is None:
-                continue
-            try:
-                answer = json.loads(reply.ok.payload.to_bytes())
-            except ValueError:
-                continue
-            if not answer.get("ok"):
-                raise SessionError(409, f"the session refused: {answer.get('error')}")
-            return answer
-        raise SessionError(503, f"no backend of the mesh runs session {session_id} (no answer within {timeout_s:.0f} s)")
+        answer = ask_json(self._zenoh, keys.session_key_any_site(session_id, "control"), request, timeout_s=timeout_s)
+        if answer is None:
+            raise SessionError(503, f"no backend of the mesh runs session {session_id} (no answer within {timeout_s:.0f} s)")
+        if not answer.get("ok"):
+            raise SessionError(409, f"the session refused: {answer.get('error')}")
+        return answer
 
     def stop_all(self) -> None:
         """Stop every live session and close the idle workers (at shutdown)."""

@@ -10,64 +10,32 @@ released or lapsed owner frees the device.
 from __future__ import annotations
 
 import json
-import threading
 import time
 
 import pytest
-import zenoh
 
 from backend.device.service import claim_device
-from hardware.node.plant import make_plant
-from hardware.node.runtime import DeviceNode
-from hardware.profiles import load_rig_profile
 from hardware.protocol import keys
-from hardware.protocol.frames import CommandFlags, CommandFrame, decode, encode
-from hardware.zenoh_config import make_config
-from tests.conftest import free_port
+from hardware.protocol.frames import CommandFlags
 
-PERIOD_S = 0.016
 A, B = 0xA, 0xB
 
 
 @pytest.fixture
-def link():
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
-    router = zenoh.open(make_config(mode="router", listen=[endpoint]))
-    site = f"cl{free_port()}"
-    plant = make_plant("pneumatic", period_s=PERIOD_S, profile=load_rig_profile("seed-002"))
-    node = DeviceNode(plant, device_id="rig-1", site=site, zenoh_config=make_config(mode="peer", connect=[endpoint]))
-    node.start()
-    client = zenoh.open(make_config(mode="peer", connect=[endpoint]))
-    latest = {"seq": None}
-    seen = threading.Event()
-
-    def on_state(sample):
-        latest["seq"] = decode(sample.payload.to_bytes()).seq
-        seen.set()
-
-    sub = client.declare_subscriber(keys.device_key(site, "rig-1", "state"), on_state)
-    pub = client.declare_publisher(keys.device_key(site, "rig-1", "command"))
-    assert seen.wait(10.0), "no state frame from the node"
-    seq = {"n": 0}
-
+def link(rig_link):
     def command(tag: int, flags: int = 0) -> None:
-        # One sequence for both tags: the node's validator checks the order of all command frames.
-        seq["n"] += 1
-        pub.put(encode(CommandFrame(seq["n"], time.time_ns(), tag, latest["seq"], flags, (0.0, 0.0))))
+        rig_link.command(tag, rig_link.latest["seq"], flags)
 
     def claim(tag: int, release: bool = False) -> str | None:
         for _ in range(50):  # the queryable may not have reached the client yet
-            answer = claim_device(client, site=site, device_id="rig-1", session_tag=tag, release=release, attempts=1)
+            answer = claim_device(rig_link.client, site=rig_link.site, device_id="rig-1", session_tag=tag, release=release,
+                                  attempts=1)
             if answer != "the device did not answer its claim":
                 return answer
             time.sleep(0.1)
         raise AssertionError("the device never answered its claim")
 
-    yield node, claim, command
-    sub.undeclare()
-    client.close()
-    node.stop()
-    router.close()
+    return rig_link.node, claim, command
 
 
 def _until(predicate, timeout_s: float = 5.0) -> None:

@@ -7,22 +7,17 @@ test's wall clock."""
 
 from __future__ import annotations
 
-import threading
 import time
 
 import pytest
-import zenoh
 
 from hardware.node.plant import make_plant
 from hardware.node.runtime import DeviceNode
 from hardware.node.watchdog import FRESH_COMMAND_PERIODS, MAX_WATCHDOG_S, WATCHDOG_S, watchdog_s_for
 from hardware.profiles import load_rig_profile
-from hardware.protocol import keys
-from hardware.protocol.frames import CommandFrame, decode, encode
 from hardware.zenoh_config import make_config
-from tests.conftest import free_port
 
-PERIOD_S = 0.016
+PERIOD_S = 0.016  # the rig of the rig_link fixture (conftest.py)
 TAG = 0xC0FFEE
 
 
@@ -42,36 +37,11 @@ def test_a_watchdog_beyond_100_ms_is_refused():
 
 
 @pytest.fixture
-def node_and_link():
-    port = free_port()
-    endpoint = f"tcp/127.0.0.1:{port}"
-    router = zenoh.open(make_config(mode="router", listen=[endpoint]))
-    site = f"wd{port}"
-    plant = make_plant("pneumatic", period_s=PERIOD_S, profile=load_rig_profile("seed-002"))
-    node = DeviceNode(plant, device_id="rig-1", site=site, zenoh_config=make_config(mode="peer", connect=[endpoint]))
-    node.start()
-    client = zenoh.open(make_config(mode="peer", connect=[endpoint]))
-    latest = {"seq": None}
-    seen = threading.Event()
-
-    def on_state(sample):
-        latest["seq"] = decode(sample.payload.to_bytes()).seq
-        seen.set()
-
-    sub = client.declare_subscriber(keys.device_key(site, "rig-1", "state"), on_state)
-    pub = client.declare_publisher(keys.device_key(site, "rig-1", "command"))
-    assert seen.wait(10.0), "no state frame from the node"
-    seq = {"n": 0}
-
+def node_and_link(rig_link):
     def send(state_seq: int) -> None:
-        seq["n"] += 1
-        pub.put(encode(CommandFrame(seq["n"], time.time_ns(), TAG, state_seq, 0, (0.0, 0.0))))
+        rig_link.command(TAG, state_seq)
 
-    yield node, latest, send
-    sub.undeclare()
-    client.close()
-    node.stop()
-    router.close()
+    return rig_link.node, rig_link.latest, send
 
 
 def test_the_last_command_is_held_for_the_watchdog_time_then_the_safe_state(node_and_link):

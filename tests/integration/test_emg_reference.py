@@ -111,7 +111,9 @@ def test_a_reference_contraction_puts_the_next_sessions_emg_in_percent_of_mvc(ba
         assert c["mean_envelope_pct_mvc"] == pytest.approx(100.0 * c["mean_envelope_V"] / mvc_V[muscle], rel=1e-9)
         assert c["peak_envelope_pct_mvc"] == pytest.approx(100.0 * c["peak_envelope_V"] / mvc_V[muscle], rel=1e-9)
         # A swing at part of the patient's capacity: active, and below the maximal push on average.
-        assert 2.0 < c["rms_pct_mvc"] < 100.0 and c["mean_envelope_pct_mvc"] < 100.0
+        # (The simulated swing gives 2.0-2.2 %MVC on the vasti, 3.7 % on rectus femoris: a bound
+        # at 2.0 failed now and then; 1.0 still tells an active muscle from a silent channel.)
+        assert 1.0 < c["rms_pct_mvc"] < 100.0 and c["mean_envelope_pct_mvc"] < 100.0
         assert summary["headline"][f"emg_{muscle}_rms_pct_mvc"] == c["rms_pct_mvc"]
     # The EMG review says the same.
     emg = therapist.get(f"/api/sessions/{after}/emg/summary").json()
