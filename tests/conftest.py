@@ -7,7 +7,6 @@ devices, nor a `make run` on the same machine.
 from __future__ import annotations
 
 import os
-import socket
 import subprocess
 import sys
 import tempfile
@@ -19,6 +18,7 @@ import httpx
 import pytest
 
 from backend.database.core import Database
+from backend.deploy.ports import free_port as _free_port
 from backend.user.schemas import UserCreate
 from backend.user.service import create_user
 from hardware.node.cli import DEFAULT_PERIODS_S
@@ -36,13 +36,7 @@ _GIVEN_PORTS: set[int] = set()
 def free_port() -> int:
     """A free loopback port, never one already handed out in this run: the OS may
     give a just-closed port again, and two servers of one test would then clash."""
-    while True:
-        with socket.socket() as s:
-            s.bind(("127.0.0.1", 0))
-            port = s.getsockname()[1]
-        if port not in _GIVEN_PORTS:
-            _GIVEN_PORTS.add(port)
-            return port
+    return _free_port(_GIVEN_PORTS)
 
 
 PASSWORD = "correct-horse-battery"

@@ -45,7 +45,6 @@ import os
 import secrets
 import shutil
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -57,6 +56,7 @@ from pathlib import Path
 from backend.cli import SIMULATED_DEVICES
 from backend.deploy import acl, certs
 from backend.deploy.postgres import PostgresServer
+from backend.deploy.ports import free_port
 from hardware.realtime import choose_cpu
 
 __all__ = ["Demo", "DemoError", "add_arguments", "main", "run"]
@@ -89,16 +89,6 @@ def _prctl(option: int, value: int) -> None:
 def _die_with_parent() -> None:
     # In the child: SIGTERM when the demo dies, even by SIGKILL.
     _prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
-
-
-def _free_port(taken: set[int]) -> int:
-    while True:
-        with socket.socket() as s:
-            s.bind(("127.0.0.1", 0))
-            port = s.getsockname()[1]
-        if port not in taken:
-            taken.add(port)
-            return port
 
 
 def _log(message: str) -> None:
@@ -154,7 +144,7 @@ class Demo:
         }
 
     def _port(self) -> int:
-        return _free_port(self._ports)
+        return free_port(self._ports)
 
     # -- start ------------------------------------------------------------------------
     def start(self) -> dict:
