@@ -16,7 +16,7 @@ run: venv frontend
 
 test: venv frontend chromium postgres pdftools nginx
 	cd frontend && npm test
-	$(PY) -m pytest -m "not slow"
+	$(PY) -m pytest -m "not slow" --durations=40
 
 # Opt-in: soak and long tests (marker `slow`).
 test-slow: venv frontend chromium postgres nginx
