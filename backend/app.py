@@ -102,6 +102,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             allow_unstable_on_simulators=settings.allow_unstable_on_simulators,
             compute=app.state.compute,
             spare_workers=settings.spare_workers,
+            spare_recorders=settings.spare_recorders,
             node_id=node_id(settings.data_dir),
         )
         app.state.settings = settings

@@ -62,6 +62,9 @@ class Settings:
     # Session workers kept ready, Zenoh open, beyond the running sessions'
     # (backend.session.worker_pool). 0: a new worker per session, ended with it.
     spare_workers: int = 1
+    # Session recorders likewise (backend.recording.process.RecorderPool): a start
+    # then adds no Zenoh client to the router. 0: a new recorder per session.
+    spare_recorders: int = 1
     inactivity_timeout_s: float = 30 * 60
     absolute_lifetime_s: float = 12 * 3600
     # A device whose state frames stop for this long faults its session.
@@ -135,6 +138,8 @@ class Settings:
             values["compute_workers"] = int(env["REHAB_COMPUTE_WORKERS"])
         if "REHAB_SPARE_WORKERS" in env:
             values["spare_workers"] = int(env["REHAB_SPARE_WORKERS"])
+        if "REHAB_SPARE_RECORDERS" in env:
+            values["spare_recorders"] = int(env["REHAB_SPARE_RECORDERS"])
         if "REHAB_WORKER_THREADS" in env:
             values["worker_threads"] = int(env["REHAB_WORKER_THREADS"])
         if "REHAB_OPENTELEMETRY" in env:

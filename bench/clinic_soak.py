@@ -17,7 +17,7 @@ at normal priority. It prints, per device kind and overall:
 * the machine's CPU steal over the run (from ``/proc/stat``), beside the figures.
 
     python -m bench.clinic_soak [--duration-s 600] [--per-kind 2] [--viewers 2] [--rotate-s 15] [--hogs 2]
-                                [--spare-workers 1] [--logs DIR]
+                                [--spare-workers 1] [--spare-recorders 1] [--logs DIR]
 
 The results go to ``bench/results/clinic_soak.json`` (``--out`` to choose).
 """
@@ -137,7 +137,7 @@ def _missed(client: httpx.Client, session_ids: list[str]) -> dict[str, int]:
 
 
 def run(*, duration_s: float, per_kind: int, viewers: int, rotate_s: float, hogs: int, logs: Path | None = None,
-        spare_workers: int = 1, log=print) -> dict:
+        spare_workers: int = 1, spare_recorders: int = 1, log=print) -> dict:
     """Run the soak and return its figures (see the module's text)."""
     site = f"soak{os.getpid()}"
     http_port, zenoh_port = _free_port(), _free_port()
@@ -145,7 +145,8 @@ def run(*, duration_s: float, per_kind: int, viewers: int, rotate_s: float, hogs
     data_dir = Path(tempfile.mkdtemp(prefix="rehab-soak-"))
     # The 3-D viewer (started by the first cable session) on a port of its own, not a `make run`'s 8081.
     env = dict(os.environ, REHAB_SITE=site, REHAB_ZENOH_LISTEN=endpoint, REHAB_DATA_DIR=str(data_dir),
-               REHAB_VISER_PORT=str(_free_port()), REHAB_SPARE_WORKERS=str(spare_workers))
+               REHAB_VISER_PORT=str(_free_port()), REHAB_SPARE_WORKERS=str(spare_workers),
+               REHAB_SPARE_RECORDERS=str(spare_recorders))
     if logs is not None:
         logs.mkdir(parents=True, exist_ok=True)
 
@@ -305,6 +306,7 @@ def run(*, duration_s: float, per_kind: int, viewers: int, rotate_s: float, hogs
         "rotate_every_s": rotate_s,
         "cpu_hogs": hogs,
         "spare_workers": spare_workers,
+        "spare_recorders": spare_recorders,
         "cpu_steal_percent": round(100.0 * steal_share, 2),
         "faulted_sessions": len(faulted),
         "faults": faulted,
@@ -346,6 +348,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--hogs", type=int, default=2, help="CPU-bound processes at normal priority [2]")
     parser.add_argument("--spare-workers", type=int, default=1,
                         help="warm session workers kept ready (REHAB_SPARE_WORKERS; 0: a new one per session) [1]")
+    parser.add_argument("--spare-recorders", type=int, default=1,
+                        help="warm session recorders kept ready (REHAB_SPARE_RECORDERS; 0: a new one per session) [1]")
     parser.add_argument("--out", type=Path, default=RESULTS / "clinic_soak.json")
     parser.add_argument("--logs", type=Path, default=None,
                         help="write the backend's and each device's log to this folder (with RUST_LOG, Zenoh's too)")
@@ -353,7 +357,8 @@ def main(argv: list[str] | None = None) -> int:
     # Killed (SIGTERM), still stop the backend, the devices and the hogs it started.
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     result = run(duration_s=args.duration_s, per_kind=args.per_kind, viewers=args.viewers, rotate_s=args.rotate_s,
-                 hogs=args.hogs, logs=args.logs, spare_workers=args.spare_workers)
+                 hogs=args.hogs, logs=args.logs, spare_workers=args.spare_workers,
+                 spare_recorders=args.spare_recorders)
     text = json.dumps(result, indent=2)
     print(text)
     args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -6,9 +6,12 @@ identified by the session's CRC-32 tag, and the session's events) and writes
 them with a :class:`RecorderThread`.  EMG and sample blocks are both
 :class:`~hardware.protocol.frames.EmgFrame`: each device topic has a callback
 of its own, so what a frame is comes from the key it arrived on, never from
-its type.  In
-its own process it shares no GIL with the 1 kHz loop, and it records the
-frames exactly as they were published.
+its type.  In its own process it shares no GIL with the 1 kHz loop, and it
+records the frames exactly as they were published.
+
+A recorder is warm (:mod:`backend.warm_pool`): it opens Zenoh once and
+records session after session, so that starting a session adds no Zenoh
+participant while others run.
 """
 
 from __future__ import annotations
@@ -25,15 +28,15 @@ from multiprocessing.connection import Connection
 
 import zenoh
 
-from backend import processes
 from backend.recording.writer import RecorderThread, SessionRecorder, channel_units
+from backend.warm_pool import WarmPool, WarmProcess
 from hardware.protocol import keys
 from hardware.protocol.frames import CommandFrame, EmgFrame, FrameDecodeError, StateFrame, decode
 from hardware.protocol.schemas import COMMAND_SCHEMAS, STATE_SCHEMAS, ChannelSpec
 from hardware.realtime import lower_process_priority
 from hardware.zenoh_config import make_config
 
-__all__ = ["RecorderProcess", "sample_channel_specs"]
+__all__ = ["RecorderPool", "RecorderProcess", "sample_channel_specs"]
 
 log = logging.getLogger(__name__)
 
@@ -80,37 +83,70 @@ def sample_channel_specs(samples_info: dict | None) -> tuple[ChannelSpec, ...]:
     return tuple(ChannelSpec(n, u, -math.inf, math.inf) for n, u in zip(names, units))
 
 
-def _recorder_main(spec: _Spec, conn: Connection) -> None:
+def _recorder_main(conn: Connection, zenoh_connect: tuple[str, ...]) -> None:
+    """A warm recorder: open Zenoh once, then record the sessions it is handed, one at a time.
+
+    Messages in: ``{"type": "record", "spec": _Spec}``, then ``{"type":
+    "stop", "session_id": ...}`` (one for another session is a late one and
+    is dropped). Messages out, each with the session id: ``recording`` once
+    it listens (or ``refused`` with a reason), ``failed`` with a reason when
+    the file cannot be written any more, ``closed`` once the file is closed.
+    The pipe closing means the web process died: the recorder ends.
+    """
     logging.basicConfig(level=logging.INFO, format="%(asctime)s session-recorder %(levelname)s %(message)s")
     # Background work: below the loops and the web server, and a Zenoh client of
-    # the router rather than a peer, so that a session's start does not open a
-    # link into every device node and worker (each new link costs them time).
+    # the router rather than a peer, so that it does not open a link into every
+    # device node and worker (each new link costs them time). Opened once, before
+    # any session, so that a session's start costs the running ones nothing here.
     lower_process_priority(5)
-    session = zenoh.open(make_config(mode="client", connect=list(spec.zenoh_connect)))
+    session = zenoh.open(make_config(mode="client", connect=list(zenoh_connect)))
+    try:
+        conn.send({"type": "ready"})
+        while True:
+            try:
+                request = conn.recv()
+            except EOFError:
+                break
+            if request.get("type") == "record" and _record(request["spec"], session, conn) == "backend gone":
+                break
+    except (BrokenPipeError, OSError):
+        pass
+    finally:
+        session.close()
+        conn.close()
+
+
+def _record(spec: _Spec, session: zenoh.Session, conn: Connection) -> str:
+    """Record one session until its stop; return ``"backend gone"`` if the pipe closed."""
     send_lock = threading.Lock()
 
-    def failed(reason: str) -> None:
-        # To the web process, which ends the session (RecorderProcess.on_failure).
+    def send(message: dict) -> None:
         with send_lock:
             try:
-                conn.send({"failed": reason})
+                conn.send({"session_id": spec.session_id, **message})
             except (BrokenPipeError, OSError):
                 pass
 
-    writer = RecorderThread(
-        SessionRecorder(
-            spec.path,
-            session_id=spec.session_id,
-            device_id=spec.device_id,
-            device_kind=spec.device_kind,
-            state_channels=STATE_SCHEMAS[spec.device_kind],
-            command_channels=COMMAND_SCHEMAS[spec.device_kind],
-            metadata=spec.metadata,
-            fsync=False,
-            sample_channels=spec.sample_channels,
-        ),
-        on_error=failed,
-    )
+    try:
+        writer = RecorderThread(
+            SessionRecorder(
+                spec.path,
+                session_id=spec.session_id,
+                device_id=spec.device_id,
+                device_kind=spec.device_kind,
+                state_channels=STATE_SCHEMAS[spec.device_kind],
+                command_channels=COMMAND_SCHEMAS[spec.device_kind],
+                metadata=spec.metadata,
+                fsync=False,
+                sample_channels=spec.sample_channels,
+            ),
+            # To the web process, which ends the session (RecorderProcess.on_failure).
+            on_error=lambda reason: send({"type": "failed", "reason": reason}),
+        )
+    except Exception as exc:  # the file cannot be made (a missing folder, no space): no session
+        log.warning("recording not started: %s", exc)
+        send({"type": "refused", "reason": str(exc)})
+        return "refused"
     tag = zlib.crc32(spec.session_id.encode())
     undecodable = {"count": 0}
 
@@ -151,17 +187,29 @@ def _recorder_main(spec: _Spec, conn: Connection) -> None:
         session.declare_subscriber(keys.session_key(spec.site, spec.session_id, "events"), on_event),
     ]
     time.sleep(SUBSCRIPTION_SETTLE_S)
-    with send_lock:
-        conn.send("ready")
-    try:
-        conn.recv()  # "stop", or EOFError when the web process is gone
-    except (EOFError, OSError):
-        pass
+    send({"type": "recording"})
+    ended = "closed"
+    while True:
+        try:
+            request = conn.recv()
+        except (EOFError, OSError):
+            ended = "backend gone"
+            break
+        if request.get("type") == "stop" and request.get("session_id") == spec.session_id:
+            break
     for subscriber in subscribers:
         subscriber.undeclare()
     writer.stop()
-    session.close()
     log.info("recording closed (%d undecodable samples)", undecodable["count"])
+    send({"type": "closed"})
+    return ended
+
+
+class RecorderPool(WarmPool):
+    """Warm recorders for a backend's sessions (see :class:`backend.warm_pool.WarmPool`)."""
+
+    def __init__(self, zenoh_connect, *, spares: int = 1, max_idle: int = 2):
+        super().__init__(_recorder_main, zenoh_connect, name="session-recorder", spares=spares, max_idle=max_idle)
 
 
 class RecorderProcess:
@@ -175,53 +223,95 @@ class RecorderProcess:
     and units of its sample blocks, see :func:`sample_channel_specs`); it
     names the recording's ``/samples`` channels.  Without it the blocks are
     recorded all the same, their channels in index order.
+
+    ``pool`` is where a warm recorder comes from and goes back to
+    (:class:`RecorderPool`); without one, a recorder process is started for
+    this session alone and ended with it.
     """
 
     def __init__(self, *, path: str, session_id: str, site: str, device_id: str, device_kind: str, metadata: dict, zenoh_connect,
-                 on_failure: Callable[[str], None] | None = None, samples_info: dict | None = None):
+                 on_failure: Callable[[str], None] | None = None, samples_info: dict | None = None,
+                 pool: RecorderPool | None = None):
         self._spec = _Spec(path, session_id, site, device_id, device_kind, metadata, tuple(zenoh_connect),
                            sample_channel_specs(samples_info))
+        self._pool = pool
         self._lock = threading.Lock()
         self._stopped = False
+        self._done = threading.Event()  # the recorder said closed, or its pipe ended
+        self._closed_cleanly = False
         self.on_failure = on_failure
         self.failure: str | None = None
 
     def start(self) -> None:
-        """Start it and wait until it listens (so the session's first frames are kept)."""
-        ctx = processes.context()  # a fork server's child: no re-import of numpy and Zenoh
-        self._conn, child = ctx.Pipe()
-        self._process = ctx.Process(target=_recorder_main, args=(self._spec, child), name="session-recorder", daemon=True)
-        self._process.start()
-        child.close()
-        if not self._conn.poll(START_TIMEOUT_S) or self._conn.recv() != "ready":
-            self._process.kill()
-            raise RuntimeError("the session recorder did not start")
+        """Start it and wait until it listens (so the session's first frames are kept).
+
+        Raises
+        ------
+        RuntimeError
+            If no recorder comes up, or it cannot make the file.
+        """
+        if self._pool is not None:
+            self._child = self._pool.acquire()
+        else:
+            self._child = WarmProcess(_recorder_main, self._spec.zenoh_connect, "session-recorder")
+            if not self._child.wait_ready(START_TIMEOUT_S):
+                self._child.close()
+                raise RuntimeError("the session recorder did not start")
+        self._conn = self._child.conn
+        reply = None
+        try:
+            self._conn.send({"type": "record", "spec": self._spec})
+            deadline = time.monotonic() + START_TIMEOUT_S
+            while reply is None and self._conn.poll(max(0.0, deadline - time.monotonic())):
+                message = self._conn.recv()
+                if message.get("session_id") == self._spec.session_id:
+                    reply = message
+        except (EOFError, OSError, BrokenPipeError):
+            pass
+        if reply is None or reply.get("type") != "recording":
+            self._release(clean=reply is not None and reply.get("type") == "refused")
+            why = f": {reply['reason']}" if reply is not None and reply.get("reason") else ""
+            raise RuntimeError(f"the session recorder did not start{why}")
         threading.Thread(target=self._watch, name="session-recorder-watch", daemon=True).start()
 
     def _watch(self) -> None:
-        # The recorder's only message after "ready": that it failed. EOF when it ends.
-        while True:
-            try:
+        # After "recording": that it failed, then that it closed the file. EOF if it died.
+        try:
+            while True:
                 message = self._conn.recv()
-            except (EOFError, OSError):
-                return
-            if isinstance(message, dict) and "failed" in message and self.failure is None:
-                self.failure = str(message["failed"])
-                log.warning("session %s: recording failed (%s)", self._spec.session_id, self.failure)
-                if self.on_failure is not None:
-                    self.on_failure(self.failure)
+                if message.get("session_id") != self._spec.session_id:
+                    continue
+                if message.get("type") == "failed" and self.failure is None:
+                    self.failure = str(message["reason"])
+                    log.warning("session %s: recording failed (%s)", self._spec.session_id, self.failure)
+                    if self.on_failure is not None:
+                        self.on_failure(self.failure)
+                elif message.get("type") == "closed":
+                    self._closed_cleanly = True
+                    return
+        except (EOFError, OSError):
+            return
+        finally:
+            self._done.set()
 
     def stop(self, timeout_s: float = 15.0) -> None:
-        """Let the last frames arrive, then close the file (idempotent)."""
+        """Let the last frames arrive, then close the file (idempotent); returns once it is closed."""
         with self._lock:
             if self._stopped:
                 return
             self._stopped = True
         time.sleep(0.1)
         try:
-            self._conn.send("stop")
+            self._conn.send({"type": "stop", "session_id": self._spec.session_id})
         except (BrokenPipeError, OSError):
             pass
-        self._process.join(timeout_s)
-        if self._process.is_alive():
-            self._process.kill()
+        self._done.wait(timeout_s)
+        self._release(clean=self._closed_cleanly)
+
+    def _release(self, *, clean: bool) -> None:
+        if self._pool is None:
+            self._child.close()
+        elif clean:
+            self._pool.release(self._child)
+        else:
+            self._pool.discard(self._child)

@@ -23,6 +23,7 @@ from sqlalchemy import select
 from backend.database.core import Database
 from backend.device.service import DeviceRegistry, ask_json, claim_device
 from backend.patient.service import PatientNotFound, visible_patient
+from backend.recording.process import RecorderPool
 from backend.session.admittance import InnerPdGains
 from backend.session.errors import SessionError
 from backend.session.kinds import KINDS, KindContext, kind_of, with_settings
@@ -212,6 +213,7 @@ class SessionManager:
         allow_unstable_on_simulators: bool = False,
         compute=None,
         spare_workers: int = 1,
+        spare_recorders: int = 1,
         node_id: str | None = None,
     ):
         # What the kinds' law builders may use; the knee design (scipy, about 0.1 s)
@@ -222,6 +224,12 @@ class SessionManager:
         self._node_id = node_id  # written in each session's row (backend.node_id)
         # Warm workers; with no spares, a new worker per session, ended with it (the old way).
         self._workers = WorkerPool(self._worker_connect, spares=spare_workers, max_idle=2 if spare_workers > 0 else 0)
+        # Warm recorders likewise (with no spares, a recorder per session, ended with it).
+        self._recorders = RecorderPool(self._worker_connect, spares=spare_recorders) if spare_recorders > 0 else None
+        # Ready before the first session, not started beside it while it runs.
+        self._workers.warm()
+        if self._recorders is not None:
+            self._recorders.warm()
         self._zenoh = zenoh_session
         self._devices = devices
         self._db = database
@@ -424,7 +432,8 @@ class SessionManager:
                 **settings,
             },
         )
-        runner = SessionProcess(spec=worker, zenoh_session=self._zenoh, pool=self._workers, on_finish=self._on_finish)
+        runner = SessionProcess(spec=worker, zenoh_session=self._zenoh, pool=self._workers, recorders=self._recorders,
+                                on_finish=self._on_finish)
         session = Session(
             session_id, spec, runner, period_s, therapist_id, recording_path, device_kind=kind, simulated=simulated,
             stability_leg=settings.get("stability_leg"), calibration_id=settings.get("calibration_id"),
@@ -605,3 +614,5 @@ class SessionManager:
                 s.runner.request_stop("backend shutting down")
                 s.runner.join(timeout=2.0)
         self._workers.close()
+        if self._recorders is not None:
+            self._recorders.close()

@@ -233,9 +233,10 @@ class SessionProcess:
     from the status messages and telemetry the worker sends.
     """
 
-    def __init__(self, *, spec: WorkerSpec, zenoh_session: zenoh.Session, pool, on_finish=None):
+    def __init__(self, *, spec: WorkerSpec, zenoh_session: zenoh.Session, pool, recorders=None, on_finish=None):
         self.spec = spec
         self.pool = pool  # backend.session.worker_pool.WorkerPool: where the worker comes from and goes back
+        self.recorders = recorders  # backend.recording.process.RecorderPool, or None: a recorder of its own
         self.period_s = spec.period_s
         self.zenoh = zenoh_session
         self.on_finish = on_finish
@@ -276,6 +277,7 @@ class SessionProcess:
             samples_info=spec.device_info.get("samples"),  # names the DAQ blocks' channels (the rig's identification set-up)
             # No therapy goes on unrecorded: a recording that fails (a full disk) ends the session.
             on_failure=lambda reason: self.fault(f"recording failed: {reason}"),
+            pool=self.recorders,
         )
         self.recorder.start()
         t1 = time.perf_counter()
