@@ -40,6 +40,8 @@ def free_port() -> int:
 
 
 PASSWORD = "correct-horse-battery"
+# How long a test backend may take to answer /api/health after its start [s].
+START_TIMEOUT_S = 90.0
 USERS = {"admin": "admin", "therapist": "therapist", "therapist2": "therapist", "viewer": "viewer"}
 
 
@@ -89,19 +91,26 @@ class Backend:
             stderr=subprocess.STDOUT,
         )
         anonymous = httpx.Client(base_url=self.url, timeout=10.0)
-        deadline = time.monotonic() + 30
-        while True:
-            try:
-                if anonymous.get("/api/health").status_code == 200:
-                    break
-            except httpx.TransportError:
-                pass
-            if self.process.poll() is not None:
-                raise RuntimeError("backend exited during start-up")
-            if time.monotonic() > deadline:
-                raise RuntimeError("backend did not answer /api/health within 30 s")
-            time.sleep(0.1)
-        anonymous.close()
+        # A positive wait, so generous: on a busy 2-core VM (two CPU hogs, another suite)
+        # a start with its migrations, router and warm workers has taken over 30 s.
+        deadline = time.monotonic() + START_TIMEOUT_S
+        try:
+            while True:
+                try:
+                    if anonymous.get("/api/health").status_code == 200:
+                        break
+                except httpx.TransportError:
+                    pass
+                if self.process.poll() is not None:
+                    raise RuntimeError("backend exited during start-up")
+                if time.monotonic() > deadline:
+                    raise RuntimeError(f"backend did not answer /api/health within {START_TIMEOUT_S:.0f} s")
+                time.sleep(0.1)
+        except RuntimeError:
+            self.kill()  # not left running for the rest of the suite
+            raise
+        finally:
+            anonymous.close()
 
     def restart(self) -> None:
         """Kill the backend (its embedded Zenoh router with it) and start it again on the

@@ -26,19 +26,22 @@ backend (of the site)
     sends: ``command`` and ``estop`` to the site's devices, queries to their
     ``info``, ``config`` and ``claim``, puts under ``rehab/<site>/sessions/**`` (telemetry,
     events), the ``control`` queryables of its sessions and their replies,
-    queries to any site's session ``control``.  Receives: the site's devices'
+    queries to any site's session ``control`` (``rehab/*/sessions/<id>/control``:
+    the asker knows the session, not its site).  Receives: the site's devices'
     ``state``, ``emg``, ``samples``, ``command`` and ``estop`` (the recorder),
     liveliness and replies; any site's session keys (a backend of site b
-    watches and stops a session of site a).
+    watches and stops a session of site a: its telemetry, events and
+    ``control``); queries on ``rehab/*/sessions/*/control``, which reach only the
+    queryables it declared, its own site's.
 monitor
     sends nothing but its subscriptions; receives session ``telemetry`` and
     device liveliness, of any site.  Its puts on ``command`` or ``estop`` are
     dropped at the router: stopping goes through a backend.
 peer router of site ``<p>`` (the mesh)
     passes on from it: ``rehab/<p>/sessions/**`` data and control replies,
-    ``rehab/<p>/devices/*/alive``, queries to this site's session ``control``;
-    to it: this site's session data and device liveliness, queries to
-    ``rehab/<p>/sessions/*/control``.  Device data and commands never cross
+    ``rehab/<p>/devices/*/alive``, queries on ``rehab/*/sessions/*/control``
+    (which reach this site's session ``control`` queryables only);
+    to it: this site's session data and device liveliness, the same queries.  Device data and commands never cross
     sites.  Each router trusts a peer for that peer's own site's keys only, so
     the mesh is a full mesh (every router dials or is dialled by every other).
 
@@ -149,19 +152,24 @@ def backend_grants(site: str) -> list[Grant]:
     own_sessions = f"rehab/{site}/sessions/**"
     any_sessions = "rehab/*/sessions/**"
     controls = (f"rehab/{site}/sessions/*/control",)
+    # A backend asks a session it does not run at whichever site runs it
+    # (rehab/*/sessions/<id>/control: it knows the id, not the site). The query's
+    # key has the wildcard, so its rules must too; it still reaches only the
+    # queryables declared, and a backend declares its own site's only.
+    any_controls = ("rehab/*/sessions/*/control",)
     return [
         Grant(INGRESS, _DATA, (*devices("command", "estop"), own_sessions)),
         Grant(INGRESS, ("declare_subscriber",), (*devices("state", "emg", "samples", "command", "estop"), any_sessions)),
         Grant(INGRESS, ("declare_liveliness_subscriber", "liveliness_query"), devices("alive")),
-        Grant(INGRESS, ("query",), (*devices("info", "config", "claim"), "rehab/*/sessions/*/control")),
+        Grant(INGRESS, ("query",), (*devices("info", "config", "claim"), *any_controls)),
         Grant(INGRESS, ("declare_queryable", "reply"), controls),
         Grant(EGRESS, ("put",), (*devices("state", "emg", "samples", "command", "estop"), any_sessions)),
         Grant(EGRESS, ("liveliness_token",), devices("alive")),
-        Grant(EGRESS, ("reply",), (*devices("info", "config", "claim"), "rehab/*/sessions/*/control")),
-        Grant(EGRESS, ("query",), controls),
+        Grant(EGRESS, ("reply",), (*devices("info", "config", "claim"), *any_controls)),
+        Grant(EGRESS, ("query",), any_controls),
         # Its publishers and queriers learn whom they reach.
         Grant(EGRESS, ("declare_subscriber",), (*devices("command", "estop"), any_sessions)),
-        Grant(EGRESS, ("declare_queryable",), (*devices("info", "config", "claim"), "rehab/*/sessions/*/control")),
+        Grant(EGRESS, ("declare_queryable",), (*devices("info", "config", "claim"), *any_controls)),
     ]
 
 
@@ -185,18 +193,21 @@ def peer_router_grants(site: str, peer_site: str) -> list[Grant]:
     """
     ours, theirs = f"rehab/{site}/sessions", f"rehab/{peer_site}/sessions"
     # Declarations carry the subscriber's own key expression (a monitor's
-    # rehab/*/sessions/*/telemetry), so they are allowed for any site.
+    # rehab/*/sessions/*/telemetry), so they are allowed for any site; so do
+    # queries (a backend's rehab/*/sessions/<id>/control, the site unknown to it):
+    # they reach only queryables the peer declared, its own site's.
+    any_controls = "rehab/*/sessions/*/control"
     return [
         Grant(INGRESS, _DATA, (f"{theirs}/**",)),
         Grant(INGRESS, ("liveliness_token",), (f"rehab/{peer_site}/devices/*/alive",)),
         Grant(INGRESS, ("declare_queryable", "reply"), (f"{theirs}/*/control",)),
-        Grant(INGRESS, ("query",), (f"{ours}/*/control",)),
+        Grant(INGRESS, ("query",), (any_controls,)),
         Grant(INGRESS, ("declare_subscriber",), ("rehab/*/sessions/**",)),
         Grant(INGRESS, ("declare_liveliness_subscriber", "liveliness_query"), ("rehab/*/devices/*/alive",)),
         Grant(EGRESS, _DATA, (f"{ours}/**",)),
         Grant(EGRESS, ("liveliness_token",), (f"rehab/{site}/devices/*/alive",)),
         Grant(EGRESS, ("declare_queryable", "reply"), (f"{ours}/*/control",)),
-        Grant(EGRESS, ("query",), (f"{theirs}/*/control",)),
+        Grant(EGRESS, ("query",), (any_controls,)),
         Grant(EGRESS, ("declare_subscriber",), ("rehab/*/sessions/**",)),
         Grant(EGRESS, ("declare_liveliness_subscriber", "liveliness_query"), ("rehab/*/devices/*/alive",)),
     ]

@@ -22,6 +22,7 @@ from backend.identification.service import latest_leg
 from backend.patient.models import PatientAssignment
 from backend.patient.service import PatientNotFound, visible_patient
 from backend.session.models import SessionRecord
+from backend.session.remote_stream import RemoteSession, remote_sessions
 from backend.session.schemas import GainsChange, SessionCreate, SessionRead
 from backend.session.service import SessionError, SessionManager, read_record, visible_session_record
 from backend.user.models import ROLES, User
@@ -164,11 +165,19 @@ async def estop_session(session_id: str, request: Request, db: DbSession = Depen
 
 @router.websocket("/{session_id}/stream")
 async def stream_session(websocket: WebSocket, session_id: str) -> None:
-    """Telemetry batches every 40 ms and a session status at least once a second."""
+    """Telemetry batches every 40 ms and a session status at least once a second.
+
+    From this backend's own worker when it runs the session; else, when the
+    records say another backend of the mesh runs it, relayed from that
+    session's Zenoh keys (:mod:`backend.session.remote_stream`). Either way the
+    user must be one who may see the session's patient, and each stream opened
+    on a live session leaves a ``session.watch`` audit entry.
+    """
     user = await run_in_threadpool(user_from_websocket, websocket)
     if user is None:
         await websocket.close(code=4401, reason="not logged in")
         return
+    base = None  # the session as its row says, for a session run elsewhere
     with websocket.app.state.db.session() as db:
         row = db.get(SessionRecord, session_id)
         allowed = row is not None
@@ -177,11 +186,31 @@ async def stream_session(websocket: WebSocket, session_id: str) -> None:
                 visible_patient(db, user=user, patient_id=row.patient_id)
             except PatientNotFound:
                 allowed = False
+        if allowed and row.state in LIVE_STATES:
+            base = read_record(row)
+            # Watching is seeing the patient's data: audited like a review, once per stream.
+            record(db, action="session.watch", actor=user, target_type="session", target_id=session_id,
+                   patient_id=row.patient_id, ip=client_ip(websocket))
     manager: SessionManager = websocket.app.state.sessions
     session = manager.live(session_id=session_id) if allowed else None
-    if session is None:
+    if session is not None:
+        await _stream_local(websocket, session)
+        return
+    relay = None
+    if base is not None:  # run by another backend of the mesh
+        relays = remote_sessions(websocket.app)
+        relay = await run_in_threadpool(relays.acquire, session_id=session_id)
+    if relay is None:
         await websocket.close(code=4404, reason="no such live session")
         return
+    try:
+        await _stream_remote(websocket, relay, base)
+    finally:
+        relays.release(relay)
+
+
+async def _stream_local(websocket: WebSocket, session) -> None:
+    """The stream of a session this backend runs, from its worker's telemetry buffer."""
     await websocket.accept()
     runner = session.runner
     buffer = runner.telemetry
@@ -196,10 +225,7 @@ async def stream_session(websocket: WebSocket, session_id: str) -> None:
         while True:
             finished = runner.state.finished  # read first, so the last samples still go out
             samples, cursor = buffer.since(cursor, every)
-            for start in range(0, len(samples), MAX_SAMPLES_PER_MESSAGE):
-                chunk = buffer.columns(samples[start : start + MAX_SAMPLES_PER_MESSAGE])
-                await websocket.send_text(json.dumps({"type": "telemetry", "samples": chunk}))
-                await asyncio.sleep(0)
+            await _send_samples(websocket, buffer, samples)
             if emg is not None:
                 message, emg_cursors = emg.message_since(emg_cursors)
                 if message is not None:
@@ -214,3 +240,72 @@ async def stream_session(websocket: WebSocket, session_id: str) -> None:
             await asyncio.sleep(SEND_INTERVAL_S)
     except (WebSocketDisconnect, RuntimeError):
         return
+
+
+async def _send_samples(websocket: WebSocket, buffer, samples) -> None:
+    for start in range(0, len(samples), MAX_SAMPLES_PER_MESSAGE):
+        chunk = buffer.columns(samples[start : start + MAX_SAMPLES_PER_MESSAGE])
+        await websocket.send_text(json.dumps({"type": "telemetry", "samples": chunk}))
+        await asyncio.sleep(0)
+
+
+# After a remote session's end: its worker's last telemetry batch follows the end by
+# up to one publish interval (40 ms), and the Zenoh mesh adds its latency.
+REMOTE_LAST_SAMPLES_S = 0.25
+
+
+async def _stream_remote(websocket: WebSocket, relay: RemoteSession, base: SessionRead) -> None:
+    """The stream of a session another backend runs, from the relay of its Zenoh keys.
+
+    The same messages as :func:`_stream_local` (no EMG: a device's data stay in
+    its site). At the end the last ``session`` message is the row the running
+    backend wrote, once it is there (the live page reads the same row after the
+    stream closes); if the running backend stops answering, the stream closes
+    with 1011.
+    """
+    await websocket.accept()
+    buffer = relay.telemetry
+    every = max(1, round(1.0 / (relay.period_s * MAX_VIEWER_RATE_HZ)))
+    cursor = max(0, buffer.total - int(10.0 / relay.period_s))  # what the relay holds of the last 10 s
+    loop = asyncio.get_running_loop()
+    last_status = 0.0
+    last_state = None
+    try:
+        while True:
+            finished = relay.finished
+            if finished:
+                await asyncio.sleep(REMOTE_LAST_SAMPLES_S)
+            samples, cursor = buffer.since(cursor, every)
+            await _send_samples(websocket, buffer, samples)
+            if relay.lost:
+                await websocket.close(code=1011, reason="the backend running the session does not answer")
+                return
+            now = loop.time()
+            if finished:
+                final = await _ended_read(websocket, base.id)
+                read = final if final is not None else relay.read(base)
+                await websocket.send_text(json.dumps({"type": "session", "session": read.model_dump(mode="json")}))
+                await websocket.close()
+                return
+            if relay.state != last_state or now - last_status >= STATUS_INTERVAL_S:
+                last_state, last_status = relay.state, now
+                await websocket.send_text(json.dumps({"type": "session", "session": relay.read(base).model_dump(mode="json")}))
+            await asyncio.sleep(SEND_INTERVAL_S)
+    except (WebSocketDisconnect, RuntimeError):
+        return
+
+
+async def _ended_read(websocket: WebSocket, session_id: str, timeout_s: float = 3.0) -> SessionRead | None:
+    """The session's row once the backend that ran it has written its end (None if not within ``timeout_s``)."""
+
+    def ended() -> SessionRead | None:
+        with websocket.app.state.db.session() as db:
+            row = db.get(SessionRecord, session_id)
+            return read_record(row) if row is not None and row.state not in LIVE_STATES else None
+
+    deadline = asyncio.get_running_loop().time() + timeout_s
+    while True:
+        read = await run_in_threadpool(ended)
+        if read is not None or asyncio.get_running_loop().time() >= deadline:
+            return read
+        await asyncio.sleep(0.1)

@@ -205,7 +205,8 @@ def _on_control(query: zenoh.Query, runner: SessionRunner, spec: WorkerSpec) -> 
     """The session's ``control`` queryable: ``{"type": "stop" | "estop" | "status", "reason": ...}``.
 
     The backend that asks has checked its user may (the records are shared);
-    the answer is the session's status after the request was taken. Gain
+    the answer is the session's status after the request was taken, with its
+    site, device, period and telemetry channels (what a remote stream draws). Gain
     changes are not taken here: their stability check needs the law's kind
     context, which the hosting backend has (see docs/ARCHITECTURE.md).
     """
@@ -219,10 +220,15 @@ def _on_control(query: zenoh.Query, runner: SessionRunner, spec: WorkerSpec) -> 
             runner.estop(reason or "e-stop from another backend")
         elif kind != "status":
             raise ValueError(f"unknown request {kind!r}")
-        reply = {"ok": True, "device_id": spec.device_id, "period_s": spec.period_s, **runner.status()}
+        # What a backend that does not run the session needs to stream it (backend.session.remote_stream).
+        reply = {"ok": True, "site": spec.site, "device_id": spec.device_id, "period_s": spec.period_s,
+                 "channels": list(spec.law.channels), "viewer_channels": list(spec.law.viewer_channels),
+                 **runner.status()}
     except (ValueError, TypeError, AttributeError) as exc:
         reply = {"ok": False, "error": str(exc)}
-    query.reply(query.key_expr, json.dumps(reply).encode())
+    # On the session's own key, not the query's (rehab/*/sessions/<id>/control from a backend
+    # that does not know the site): a router's ACL checks a reply by its key, per site.
+    query.reply(keys.session_key(spec.site, spec.session_id, "control"), json.dumps(reply).encode())
 
 
 class SessionProcess:

@@ -1,9 +1,13 @@
 """``rehab deploy demo`` as deploy/README.md runs it: two meshed sites on loopback.
 
 One demo for the whole test (it takes tens of seconds to come up): read its JSON
-line, sign in as admin on both backends, see each site's three devices, run a
-session on site a's rig, kill site b's router and check the session does not
-notice, then SIGTERM the demo and check that nothing it started is left.
+line, sign in as admin on both backends, see each site's three devices; a
+therapist signed in on site b's backend, with the patient assigned to them,
+watches a session on site a's rig live over the WebSocket (relayed across the
+mesh) and e-stops it through site b's API, and the rig latches within 200 ms
+by its own clock stamps; then run a session on site a's rig, kill site b's
+router and check the session does not notice, then SIGTERM the demo and check
+that nothing it started is left.
 """
 
 from __future__ import annotations
@@ -22,8 +26,12 @@ import time
 from pathlib import Path
 
 import httpx
+import zenoh
 
+from backend.deploy import acl
 from tests.conftest import ROOT
+from tests.faults.conftest import device_status
+from tests.integration.stream_watcher import StreamWatcher
 
 DEVICES = {"rig-1", "exo-1", "cable-1"}
 # Positive waits are generous: a busy 2-core VM starts PostgreSQL, two routers, two
@@ -32,6 +40,13 @@ START_TIMEOUT_S = 240.0
 STOP_TIMEOUT_S = 90.0
 WINDOW_S = 3.0
 PERIOD_S = 0.016  # the simulated pneumatic rig's
+# Issue 15: a therapist on site b e-stops a site-a session; the device latches within this.
+ESTOP_BOUND_S = 0.200
+SESSION_BODY = {
+    "device_id": "rig-1", "mode": "active-assisted",
+    "gains": {"K_ad_N_per_m": 15000.0, "C_ad_N_s_per_m": 15.0, "M_ad_kg": 0.0},
+    "trajectory": {"kind": "sine", "amplitude_m": 0.02, "frequency_hz": 0.25},
+}
 
 
 def _json_line(process: subprocess.Popen, timeout_s: float) -> dict:
@@ -119,6 +134,79 @@ def _stats(client: httpx.Client, session_id: str) -> dict:
     return r.json()
 
 
+def _wait_running(client: httpx.Client, session_id: str, timeout_s: float = 30.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while (state := _stats(client, session_id)["state"]) != "running":
+        assert time.monotonic() < deadline and state == "starting", _stats(client, session_id)
+        time.sleep(0.1)
+
+
+def _backend_peer(info: dict, site: str) -> zenoh.Session:
+    """A Zenoh client of ``site``'s router with that site's backend certificate: what may ask a device its info."""
+    tls = Path(info["certs_dir"]) / site
+    config = acl.client_config(connect=[info["sites"][site]["router"]], ca_certificate=info["ca"],
+                               certificate=str(tls / "backend-1.crt"), private_key=str(tls / "backend-1.key"))
+    return zenoh.open(zenoh.Config.from_json5(json.dumps(config)))
+
+
+def _watch_and_estop_from_site_b(info: dict, admin: dict[str, httpx.Client], patient_id: int, clients: list) -> None:
+    """A therapist on site b, assigned the patient, watches a site-a session live and e-stops it."""
+    a, b = admin["a"], admin["b"]
+    r = b.post("/api/users", json={"username": "bea", "password": "bea-long-password", "role": "therapist"})
+    assert r.status_code == 201, r.text
+    r = a.put(f"/api/patients/{patient_id}/assignments", json={"therapist_ids": [r.json()["id"]], "viewer_ids": []})
+    assert r.status_code == 200, r.text
+    bea = httpx.Client(base_url=info["sites"]["b"]["backend"], timeout=30.0)
+    clients.append(bea)
+    assert bea.post("/api/auth/login", json={"username": "bea", "password": "bea-long-password"}).status_code == 200
+
+    r = a.post("/api/sessions", json={"patient_id": patient_id, **SESSION_BODY})
+    assert r.status_code == 201, r.text
+    session_id = r.json()["id"]
+    _wait_running(a, session_id)
+    peer = _backend_peer(info, "a")
+    try:
+        watcher = StreamWatcher(info["sites"]["b"]["backend"], bea, session_id)
+        try:
+            deadline = time.monotonic() + 20.0
+            while len(watcher.samples()) < 2.0 / PERIOD_S:  # two seconds of samples, through both routers
+                assert time.monotonic() < deadline, ("no telemetry on site b's stream", watcher.messages[:3])
+                time.sleep(0.1)
+            assert not device_status(peer, "a", "rig-1")["status"]["estop_latched"]
+            sent = time.monotonic()
+            r = bea.post(f"/api/sessions/{session_id}/estop")
+            answered_s = time.monotonic() - sent
+            assert r.status_code == 200, r.text
+            assert r.json()["state"] == "estopped", r.json()
+            assert watcher.join(15.0), "site b's stream did not close after the e-stop"
+        finally:
+            watcher.close()
+        status = device_status(peer, "a", "rig-1")["status"]
+    finally:
+        peer.close()
+    # The device's own stamps (CLOCK_MONOTONIC, which this machine's processes share), as tests/faults/ measure.
+    latched = [t for t, event in status["events"] if event == "estop" and t >= sent]
+    assert status["estop_latched"] and latched, status
+    latched_s = latched[0] - sent
+    safe_s = status["safe_state_since_monotonic"] - sent
+    arrivals, batches = watcher.telemetry(until=sent)
+    samples = sum(len(batch["t_s"]) for batch in batches)
+    rate_hz = samples / max(1e-9, arrivals[-1] - arrivals[0])
+    print(f"site a's session watched on site b: {samples} samples ({rate_hz:.1f}/s); e-stop from site b: "
+          f"rig latched {latched_s * 1e3:.1f} ms, safe state {safe_s * 1e3:.1f} ms after the request was sent "
+          f"(the API answered in {answered_s * 1e3:.0f} ms)")
+    assert 0.0 <= latched_s <= ESTOP_BOUND_S, latched_s
+    assert watcher.sessions()[-1]["state"] == "estopped", watcher.sessions()[-1]
+    assert rate_hz >= 0.5 / PERIOD_S, rate_hz
+    # Re-armed between sessions, for the next one.
+    assert a.post("/api/devices/rig-1/rearm").status_code == 200
+    deadline = time.monotonic() + 10.0
+    while a.get("/api/devices/rig-1").json()["info"].get("status", {}).get("estop_latched"):
+        assert time.monotonic() < deadline, "rig-1 still latched after its re-arm"
+        time.sleep(0.2)
+        a.post("/api/devices/rig-1/rearm")
+
+
 def test_two_sites_on_loopback():
     base = Path(tempfile.mkdtemp(prefix="rehab-demo-"))
     # Not pytest's tmp_path: as root, PostgreSQL runs as its own user, which must reach D.
@@ -156,22 +244,18 @@ def test_two_sites_on_loopback():
             assert {d["site"] for d in devices} == {name}
             admin[name] = client
 
-        # A session on site a's rig.
         a = admin["a"]
         r = a.post("/api/patients", json={"name": "Demo Patient", "birth_date": "1970-05-01", "sex": "female",
                                           "height_m": 1.70, "mass_kg": 65.0})
         assert r.status_code == 201, r.text
-        r = a.post("/api/sessions", json={
-            "patient_id": r.json()["id"], "device_id": "rig-1", "mode": "active-assisted",
-            "gains": {"K_ad_N_per_m": 15000.0, "C_ad_N_s_per_m": 15.0, "M_ad_kg": 0.0},
-            "trajectory": {"kind": "sine", "amplitude_m": 0.02, "frequency_hz": 0.25},
-        })
+        patient_id = r.json()["id"]
+        _watch_and_estop_from_site_b(info, admin, patient_id, clients)
+
+        # A session on site a's rig.
+        r = a.post("/api/sessions", json={"patient_id": patient_id, **SESSION_BODY})
         assert r.status_code == 201, r.text
         session_id = r.json()["id"]
-        deadline = time.monotonic() + 30
-        while _stats(a, session_id)["state"] != "running":
-            assert time.monotonic() < deadline and _stats(a, session_id)["state"] == "starting", _stats(a, session_id)
-            time.sleep(0.1)
+        _wait_running(a, session_id)
         time.sleep(1.0)  # past the start-up
         s0 = _stats(a, session_id)
         time.sleep(WINDOW_S)

@@ -197,13 +197,19 @@ def test_two_meshed_sites_share_sessions_not_devices(pki):
         alive_at_b = Inbox(monitor_b, "rehab/*/devices/*/alive", liveliness=True)
         estops = Inbox(rig_a, f"{RIG}/estop")
         rig_a.liveliness().declare_token(f"{RIG}/alive")
-        backend_a.declare_queryable(TELEMETRY.replace("telemetry", "control"), lambda q: q.reply(q.key_expr, b"stopping"))
+        # As a session's worker: it answers on the session's own key, whatever key the query had.
+        backend_a.declare_queryable(TELEMETRY.replace("telemetry", "control"),
+                                    lambda q: q.reply(TELEMETRY.replace("telemetry", "control"), b"stopping"))
         telemetry = backend_a.declare_publisher(TELEMETRY)
         assert keep_sending(lambda: telemetry.put(b"t"), until=lambda: telemetry_at_b.has(b"t"))
         assert alive_at_b.wait_keys(f"{RIG}/alive")
         # Stopping a remote session goes through its worker's control queryable, across the mesh.
         control = TELEMETRY.replace("telemetry", "control")
         assert keep_sending(lambda: None, until=lambda: replies(backend_b, control, 1.0) == [b"stopping"],
+                            timeout_s=POSITIVE_TIMEOUT_S)
+        # ... and as a backend asks it: by the session's id, at whichever site runs it.
+        any_site = "rehab/*/sessions/s-1/control"
+        assert keep_sending(lambda: None, until=lambda: replies(backend_b, any_site, 1.0) == [b"stopping"],
                             timeout_s=POSITIVE_TIMEOUT_S)
         assert keep_sending(lambda: backend_a.put(f"{RIG}/estop", b"local"), until=lambda: estops.has(b"local"))
         # A site-b backend never reaches a site-a device directly.

@@ -7,6 +7,7 @@ import time
 
 from tests.conftest import PASSWORD
 from tests.integration.helpers import start_session
+from tests.integration.stream_watcher import StreamWatcher
 
 
 def _count(admin, action: str) -> int:
@@ -19,6 +20,11 @@ def test_session_actions_are_audited_once_and_logs_hold_no_secrets(backend, star
     s = start_session(backend)
     assert s["patient_id"] == backend.patient_id and s["therapist_id"] == backend.user_ids["therapist"]
     assert _count(admin, "session.start") == 1
+    watcher = StreamWatcher(backend.url, backend.client, s["id"])
+    try:
+        assert _count(admin, "session.watch") == 1  # each stream opened on a live session
+    finally:
+        watcher.close()
     backend.client.post(f"/api/sessions/{s['id']}/stop")
     assert _count(admin, "session.stop") == 1
     s2 = start_session(backend)

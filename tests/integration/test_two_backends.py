@@ -3,6 +3,8 @@
 * the device arbitrates: two backends racing to start a session on it get one 201 and one 409;
 * a backend stops or e-stops a session that the other one runs (its worker's ``control``
   queryable), and the device latches;
+* a viewer on one backend watches live a session the other one runs (its telemetry and
+  status relayed over Zenoh, backend.session.remote_stream), until it ends;
 * a backend that starts while the other runs a session leaves that session alone (its
   start-up marks only its own orphaned sessions).
 """
@@ -14,6 +16,7 @@ import time
 import uuid
 
 import pytest
+from websockets.exceptions import WebSocketException
 
 from hardware.node.cli import DEFAULT_PERIODS_S
 from hardware.node.plant import make_plant
@@ -22,6 +25,7 @@ from hardware.profiles import load_rig_profile
 from hardware.zenoh_config import make_config
 from tests.conftest import Backend
 from tests.integration.helpers import start_session
+from tests.integration.stream_watcher import StreamWatcher
 
 
 @pytest.fixture(scope="module")
@@ -121,6 +125,50 @@ def test_a_stop_through_the_other_backend_ends_the_session_and_an_unknown_one_is
     assert r.status_code == 200, r.text
     assert r.json()["state"] == "stopped", r.json()
     assert b.client.post("/api/sessions/00000000-0000-0000-0000-000000000000/stop").status_code == 404
+
+
+WATCH_S = 4.0
+RIG_PERIOD_S = DEFAULT_PERIODS_S["pneumatic"]
+
+
+def test_a_viewer_on_the_other_backend_watches_a_session_live_until_it_stops(two_backends, rig):
+    a, b = two_backends
+    admin = b.login("admin")
+    # The patient shared with the viewer (kept its therapist).
+    r = admin.put(f"/api/patients/{a.patient_id}/assignments",
+                  json={"therapist_ids": [a.user_ids["therapist"]], "viewer_ids": [a.user_ids["viewer"]]})
+    assert r.status_code == 200, r.text
+    viewer = b.login("viewer")
+    session = start_session(a, trajectory={"kind": "sine", "amplitude_m": 0.02, "frequency_hz": 0.5})
+    # Someone the patient is not shared with gets no stream from b either.
+    with pytest.raises(WebSocketException):
+        StreamWatcher(b.url, b.login("therapist2"), session["id"]).join(5.0)
+    watcher = StreamWatcher(b.url, viewer, session["id"])
+    try:
+        time.sleep(WATCH_S)
+        stop_sent = time.monotonic()
+        r = a.client.post(f"/api/sessions/{session['id']}/stop")
+        assert r.status_code == 200, r.text
+        assert watcher.join(15.0), "the stream did not close after the session ended"
+    finally:
+        watcher.close()
+    arrivals, batches = watcher.telemetry(until=stop_sent)
+    assert len(arrivals) >= 2, watcher.messages[:5]
+    assert set(batches[0]) == {"t_s", "x_d_m", "x_c_m", "x_m", "force_N"}  # the pneumatic law's viewer channels
+    t_s = [t for batch in batches for t in batch["t_s"]]
+    span_s = arrivals[-1] - arrivals[0]
+    rate_hz, messages_hz = len(t_s) / span_s, (len(arrivals) - 1) / span_s
+    print(f"remote stream on b: {len(t_s)} samples in {span_s:.2f} s ({rate_hz:.1f}/s, the rig's {1 / RIG_PERIOD_S:.1f}/s),"
+          f" {messages_hz:.1f} telemetry messages/s")
+    assert all(later > earlier for earlier, later in zip(t_s, t_s[1:])), "samples out of order or repeated"
+    assert rate_hz >= 0.6 / RIG_PERIOD_S, rate_hz  # every sample (a busy VM misses a few periods)
+    assert messages_hz >= 10.0, messages_hz  # the worker publishes every 40 ms
+    statuses = watcher.sessions()
+    running = [s for s in statuses if s["state"] == "running"]
+    assert running and running[-1]["stats"]["frames"] > 0 and running[-1]["period_s"] == pytest.approx(RIG_PERIOD_S)
+    assert running[-1]["id"] == session["id"] and running[-1]["device_id"] == "rig-1"
+    assert statuses[-1]["state"] == "stopped", statuses[-1]  # the end, then the socket closes
+    assert watcher.close_code == 1000, watcher.close_code
 
 
 def test_a_backend_starting_beside_a_running_session_leaves_it_running(site, postgres_server):
