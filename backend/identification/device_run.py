@@ -25,8 +25,12 @@ The pooled fit of all records is stored as an identification of source
 uses every identification (:func:`backend.identification.service.latest_leg`).
 Any other end of a session (a user's stop, an e-stop, a fault, a lost link)
 fails the run with that reason; the sessions recorded so far stay listed and
-their recordings readable. The rig is set back to its admittance set-up at the
-end, whatever happened.
+their recordings readable. A stop of the run itself (:class:`RunStop`, ``POST
+/api/identifications/{id}/stop``) may come at any step: during an excitation
+(its session is stopped), while a pose is awaited or the next excitation
+designed, during the fit (the job is cancelled, or its result dropped); no
+session starts after it, and the run fails with who stopped it and where. The
+rig is set back to its admittance set-up at the end, whatever happened.
 """
 
 from __future__ import annotations
@@ -43,7 +47,9 @@ from backend.identification.records import SAFE_DISPLACEMENT_LIMIT_M, Configurat
 
 __all__ = [
     "DeviceRunError",
+    "DeviceRunStopped",
     "DeviceRunPlan",
+    "RunStop",
     "COMPLETE_REASON",
     "MIN_DURATION_S",
     "MAX_DURATION_S",
@@ -79,6 +85,56 @@ NO_PROGRESS_REASON = "identification: the session's telemetry stopped progressin
 
 class DeviceRunError(ValueError):
     """A run that cannot go on (plain, so it survives the compute pool); the message says why."""
+
+
+class DeviceRunStopped(DeviceRunError):
+    """A user stopped the run; the message says who, at which step, and what was kept."""
+
+
+class RunStop:
+    """A user's stop of a device run, whenever it comes: who asked, and the event the supervision waits on.
+
+    The run may be exciting a configuration, waiting for a pose, designing the
+    next excitation or fitting: :func:`supervise` waits on :meth:`wait` beside
+    each of those, so a stop ends the run at once, and it checks
+    :attr:`requested` before each step that would move the rig. Call
+    :meth:`request` in the event loop's thread (the stop route);
+    :attr:`requested` may be read from any thread. :attr:`ended` is set once
+    the run has ended and its row is stored.
+
+    Examples
+    --------
+    >>> stop = RunStop()
+    >>> stop.request("stopped by ana"), stop.request("stopped by ben"), stop.reason
+    (True, False, 'stopped by ana')
+    """
+
+    def __init__(self) -> None:
+        self.reason: str | None = None
+        self._requested = asyncio.Event()
+        self.ended = asyncio.Event()
+
+    @property
+    def requested(self) -> bool:
+        return self.reason is not None
+
+    def request(self, reason: str) -> bool:
+        """Stop the run with ``reason`` (e.g. ``"stopped by ana"``); ``False`` if it was stopped already (the first reason stays)."""
+        if self.reason is not None:
+            return False
+        self.reason = reason
+        self._requested.set()
+        return True
+
+    async def wait(self) -> None:
+        await self._requested.wait()
+
+    async def sleep(self, seconds: float) -> None:
+        """Sleep ``seconds``, or less if the stop comes meanwhile."""
+        try:
+            await asyncio.wait_for(self._requested.wait(), seconds)
+        except TimeoutError:
+            pass
 
 
 @dataclass(frozen=True)
@@ -123,27 +179,15 @@ def plan_job(info: dict, patient_limits: dict, subject: dict, label: str, *, est
                                duration_s=duration_s, seed=seed, force_gain=force_gain)
 
 
-def _unwrapped(seqs: list[int]) -> np.ndarray:
-    """Sequence numbers (u32, wrapping) as int64 relative to the first, reordered ones included.
-
-    Examples
-    --------
-    >>> _unwrapped([2**32 - 2, 2**32 - 1, 0, 1]).tolist(), _unwrapped([5, 7, 6]).tolist()
-    ([0, 1, 2, 3], [0, 2, 1])
-    """
-    s = np.asarray(seqs, dtype=np.int64)
-    if not s.size:
-        return s
-    return (s - s[0] + (1 << 31)) % (1 << 32) - (1 << 31)
-
-
 def record_from_recording(path: str, configuration: Configuration) -> Record:
     """The record of one identification session: the device's 1 kHz force and displacement around the excitation.
 
     The span is the device clock's: from :data:`PRE_S` before the state frame
     the first force command answered to the last one's (the session's
-    :data:`TAIL_S` of zero force included). A sample's time is its block's
-    ``t_ns`` less the samples after it in the block.
+    :data:`TAIL_S` of zero force included). The samples are the recording's
+    :func:`~backend.recording.reader.sample_stream` (blocks in sequence order,
+    repeats dropped); a sample's time is its block's ``t_ns`` less the samples
+    after it in the block.
 
     Raises
     ------
@@ -151,49 +195,46 @@ def record_from_recording(path: str, configuration: Configuration) -> Record:
         No force command, no samples, a lost sample block within the span, or
         samples the record checks refuse (non-finite, beyond the safe band).
     """
-    from backend.recording.reader import RecordingError, open_recording
+    from backend.recording.reader import RecordingError, open_recording, sample_stream
     from hardware.protocol.frames import CommandFlags
 
     try:
         rec = open_recording(path)
         answered = {c.state_seq for c, _ in rec.frames("command") if c.flags & CommandFlags.FORCE}
         t_state = [s.t_ns for s, _ in rec.frames("state") if s.seq in answered]
-        blocks = [f for f, _ in rec.frames("samples")]
+        stream = sample_stream(rec)
     except (RecordingError, OSError) as exc:
         raise DeviceRunError(f"configuration {configuration.label}: unreadable recording ({exc})") from None
     if not t_state:
         raise DeviceRunError(f"configuration {configuration.label}: the recording holds no force command")
-    if not blocks:
+    if not stream.blocks:
         raise DeviceRunError(f"configuration {configuration.label}: the recording holds no device samples (topic /raw/samples)")
-    rate = float(blocks[0].sample_rate_hz)
     start_ns, end_ns = min(t_state) - PRE_S * 1e9, max(t_state)
-    seq_all = _unwrapped([b.seq for b in blocks])
-    # In sequence order, a repeated block once (a duplicate must not hide a lost one from the count below).
-    _, first = np.unique(seq_all, return_index=True)
-    blocks = [blocks[i] for i in first]
-    seq = seq_all[first]
-    times, values, kept = [], [], []
-    for i, b in enumerate(blocks):
-        n = b.samples.shape[1]
-        t = b.t_ns - (n - 1 - np.arange(n)) * (1e9 / rate)
-        inside = (t >= start_ns) & (t <= end_ns)
-        if inside.any():
-            times.append(t[inside])
-            values.append(b.samples[:, inside])
-            kept.append(seq[i])
-    if not kept:
+    block_end = np.append(stream.block_start[1:], stream.n_samples)  # one past each block's last sample
+    block = np.repeat(np.arange(stream.blocks), block_end - stream.block_start)  # each sample's block
+    t_ns = stream.t_ns[block] - (block_end[block] - 1 - np.arange(stream.n_samples)) * (1e9 / stream.sample_rate_hz)
+    inside = (t_ns >= start_ns) & (t_ns <= end_ns)
+    if not inside.any():
         raise DeviceRunError(f"configuration {configuration.label}: no device samples during the excitation")
-    lost = int(np.sum(np.diff(kept) - 1)) if len(kept) > 1 else 0
+    # Only a block lost within the span matters (the stream's own gap count is the whole recording's).
+    kept = stream.seq[np.unique(block[inside])]
+    lost = int(np.sum(np.diff(kept) - 1))
     if lost:
         raise DeviceRunError(f"configuration {configuration.label}: {lost} block(s) of device samples were lost during "
                              "the excitation; a record with a gap cannot be fitted (run this configuration again)")
-    data = np.concatenate(values, axis=1)
-    t_s = np.arange(data.shape[1]) / rate
+    try:  # by name when the recorder was given them (the rig's info), else the rig's order
+        force, displacement = ((stream.channel("force_N"), stream.channel("displacement_m")) if stream.channels
+                               else (stream.samples[0], stream.samples[1]))
+    except (KeyError, IndexError) as exc:
+        raise DeviceRunError(f"configuration {configuration.label}: the device samples hold no force and displacement "
+                             f"({exc})") from None
+    force, displacement = force[inside], displacement[inside]  # boolean indexing: copies
+    t_s = np.arange(force.size) / stream.sample_rate_hz
     try:
-        validate_record(t_s, data[0], data[1], safe_limit_m=SAFE_DISPLACEMENT_LIMIT_M, what=f"configuration {configuration.label}")
+        validate_record(t_s, force, displacement, safe_limit_m=SAFE_DISPLACEMENT_LIMIT_M, what=f"configuration {configuration.label}")
     except RecordError as exc:
         raise DeviceRunError(str(exc)) from None
-    return Record(configuration, t_s, data[0].copy(), data[1].copy(), source=f"device session {rec.session_id}")
+    return Record(configuration, t_s, force, displacement, source=f"device session {rec.session_id}")
 
 
 def _quality(record: Record, fit) -> dict:
@@ -251,12 +292,18 @@ def _angles(label: str) -> list[float]:
     return [float(a) for a in parse_configuration(label).angles_deg]
 
 
-async def _follow(session, *, duration_s: float, on_progress) -> None:
-    """Follow one configuration's session until its excitation has run, then stop it (see :data:`COMPLETE_REASON`)."""
+async def _follow(session, *, duration_s: float, on_progress, stop: RunStop) -> None:
+    """Follow one configuration's session until its excitation has run, then stop it (see :data:`COMPLETE_REASON`).
+
+    A stop of the run stops the session at once, with the stop's reason.
+    """
     runner = session.runner
     cursor = 0
     give_up = time.monotonic() + duration_s + TAIL_S + TELEMETRY_GRACE_S
     while not runner.state.finished:
+        if stop.requested:
+            runner.request_stop(stop.reason)
+            break
         rows, cursor = runner.telemetry.since(cursor)
         t_s = float(rows[-1, 0]) if len(rows) else None
         if len(rows):
@@ -270,19 +317,27 @@ async def _follow(session, *, duration_s: float, on_progress) -> None:
         if time.monotonic() > give_up:
             runner.request_stop(NO_PROGRESS_REASON)
             break
-        await asyncio.sleep(POLL_INTERVAL_S)
+        await stop.sleep(POLL_INTERVAL_S)
     await asyncio.to_thread(runner.join, 20.0)  # after the join the recorder has closed the file
 
 
 async def supervise(plan: DeviceRunPlan, *, sessions, devices, pool, db_factory, registry, zenoh_session,
-                    confirms: dict | None = None) -> None:
-    """Run the whole protocol on the rig and store the result (see the module docstring). Never raises."""
+                    confirms: dict | None = None, stop: RunStop | None = None) -> None:
+    """Run the whole protocol on the rig and store the result (see the module docstring). Never raises.
+
+    ``stop`` (:class:`RunStop`) ends the run at whatever step it is: the
+    session being excited is stopped, a wait for a pose, a design or a fit is
+    abandoned (its compute job cancelled, or its result dropped if a worker has
+    it already), no session starts after it, and the row fails with the stop's
+    reason and the step it came at.
+    """
     from backend.device.service import DeviceConfigError, configure_device
     from backend.identification.service import finish, set_session_ids
     from backend.session.errors import SessionError
 
     rid = plan.identification_id
     n = len(plan.configurations)
+    stop = stop if stop is not None else RunStop()
     session_ids: list[str] = []
     items: list[tuple[str, str]] = []
     fits: list[asyncio.Future] = []  # fits[k]: the pooled fit of records 1..k+1
@@ -302,8 +357,37 @@ async def supervise(plan: DeviceRunPlan, *, sessions, devices, pool, db_factory,
         with db_factory.session() as db:
             set_session_ids(db, identification_id=rid, session_ids=list(session_ids))
 
+    def stopped(during: str) -> DeviceRunStopped:
+        kept = len(session_ids)
+        recordings = ("nothing was recorded" if not kept else
+                      f"its {kept} session recording{'s' if kept > 1 else ''} {'are' if kept > 1 else 'is'} kept")
+        return DeviceRunStopped(f"{stop.reason} {during}; {recordings}")
+
+    def where(k: int) -> str:  # "(record k of n)": the step list marks that step as the one that did not complete
+        return f"configuration {plan.configurations[k]} (record {k + 1} of {n})"
+
+    def before(k: int) -> str:
+        return f"configuration {plan.configurations[k]} ({k + 1} of {n})"
+
+    async def unless_stopped(awaitable, during: str):
+        """``await awaitable``, unless the stop comes first: it is then cancelled and the run ends (``during`` says where)."""
+        task = asyncio.ensure_future(awaitable)
+        if not stop.requested:
+            waiter = asyncio.ensure_future(stop.wait())
+            try:
+                await asyncio.wait({task, waiter}, return_when=asyncio.FIRST_COMPLETED)
+            except asyncio.CancelledError:
+                task.cancel()
+                raise
+            finally:
+                waiter.cancel()
+        if stop.requested:  # a result that came with the stop is dropped too: the user asked for no more
+            task.cancel()
+            raise stopped(during)
+        return task.result()
+
     def fitted(k: int, done: asyncio.Future) -> None:
-        if done.cancelled() or done.exception() is not None:
+        if done.cancelled() or done.exception() is not None or stop.requested:
             return
         out = done.result()
         quality[:] = [{**q, "session_id": session_ids[i]} for i, q in enumerate(out["quality"])]
@@ -321,6 +405,8 @@ async def supervise(plan: DeviceRunPlan, *, sessions, devices, pool, db_factory,
     planned = {}  # record index -> its checked plan, made before the pool takes the previous record's fit
     try:
         for k, label in enumerate(plan.configurations):
+            if stop.requested:
+                raise stopped(f"before {before(k)} was set up: nothing moved after the stop")
             report(record=k + 1, records=n, configuration=label, angles_deg=_angles(label), stage="setting-up",
                    fraction=0.0, overall=k / n, session_id=None, device_id=plan.device_id)
             ahead = planned.pop(k, None)
@@ -330,18 +416,21 @@ async def supervise(plan: DeviceRunPlan, *, sessions, devices, pool, db_factory,
                 confirmed.clear()
                 report(stage="confirm-pose")
                 try:
-                    await asyncio.wait_for(confirmed.wait(), CONFIRM_TIMEOUT_S)
+                    await unless_stopped(asyncio.wait_for(confirmed.wait(), CONFIRM_TIMEOUT_S),
+                                         f"while the run waited for the pose of {before(k)}: nothing moved after the stop")
                 except TimeoutError:
                     raise DeviceRunError(f"configuration {label} (record {k + 1} of {n}): the pose was not confirmed within "
                                          f"{CONFIRM_TIMEOUT_S / 60:.0f} min; nothing moved") from None
                 report(stage="setting-up")
 
             def plan_fn(info, k=k, ahead=ahead):
-                if ahead is not None:  # records 2.. were planned as the one before ended
-                    return ahead
-                return pool.call(plan_job, info, plan.patient_limits, plan.subject, plan.configurations[k], estimate=None,
-                                 rel_std=None, duration_s=plan.duration_s, seed=plan.seed + k + 1,
-                                 force_gain=plan.force_gain, timeout_s=60.0)
+                # In the session manager's thread, its last step before the rig is set up and the session starts.
+                checked = ahead if ahead is not None else pool.call(
+                    plan_job, info, plan.patient_limits, plan.subject, plan.configurations[k], estimate=None, rel_std=None,
+                    duration_s=plan.duration_s, seed=plan.seed + k + 1, force_gain=plan.force_gain, timeout_s=60.0)
+                if stop.requested:
+                    raise stopped(f"while {before(k)} was being set up: nothing moved after the stop")
+                return checked
 
             current = await asyncio.to_thread(
                 sessions.create_identification, patient_id=plan.patient_id, device_id=plan.device_id,
@@ -349,6 +438,8 @@ async def supervise(plan: DeviceRunPlan, *, sessions, devices, pool, db_factory,
                 seed=plan.seed + k + 1, duration_s=plan.duration_s)
             period_s = current.period_s
             session_ids.append(current.id)
+            if stop.requested:  # it came while the session was starting: it ends before its force ramps up
+                current.runner.request_stop(stop.reason)
             await asyncio.to_thread(store_sessions)
             report(stage="exciting", session_id=current.id, session_ids=list(session_ids))
 
@@ -357,8 +448,11 @@ async def supervise(plan: DeviceRunPlan, *, sessions, devices, pool, db_factory,
                 registry.update(rid, {"record": k + 1, "configuration": label, "stage": "exciting", "fraction": fraction,
                                       "overall": (k + fraction) / n, "live": live})
 
-            await _follow(current, duration_s=plan.duration_s, on_progress=on_progress)
+            await _follow(current, duration_s=plan.duration_s, on_progress=on_progress, stop=stop)
             state, reason = current.runner.state.value, current.runner.stop_reason
+            if state == "stopped" and stop.requested and reason in (stop.reason, COMPLETE_REASON):
+                raise stopped(f"during {where(k)}: its excitation was stopped" if reason != COMPLETE_REASON
+                              else f"after {before(k)} was recorded")
             if not (state == "stopped" and reason == COMPLETE_REASON):
                 raise DeviceRunError(f"configuration {label} (record {k + 1} of {n}) did not complete: session {state}"
                                      + (f" ({reason})" if reason else "")
@@ -366,15 +460,16 @@ async def supervise(plan: DeviceRunPlan, *, sessions, devices, pool, db_factory,
             items.append((str(current.recording_path), label))
             current = None
             if k + 1 < n:  # the next plan first: the pool has one worker, and the fit below takes seconds
+                between = f"between configurations, before {before(k + 1)} was set up: nothing moved after the stop"
                 if k >= 1:
-                    await fits[k - 1]
-                planned[k + 1] = await design(k + 1, plan.device_info)
+                    await unless_stopped(fits[k - 1], between)
+                planned[k + 1] = await unless_stopped(design(k + 1, plan.device_info), between)
             job = asyncio.ensure_future(pool.run(fit_job, list(items), plan.subject, duration_s=plan.duration_s,
                                                  sample_rate_hz=1000.0, seed=plan.seed))
             job.add_done_callback(lambda done, k=k: fitted(k, done))
             fits.append(job)
         report(stage="fitting", fraction=0.0, overall=0.99)
-        final = await fits[-1]
+        final = await unless_stopped(fits[-1], "during the fit: the fit was abandoned and no result stored")
         result = {**final["result"], "device": {
             **protocol(), "period_s": period_s,
             "quality": [{**q, "session_id": sid} for q, sid in zip(final["quality"], session_ids)],
@@ -389,8 +484,8 @@ async def supervise(plan: DeviceRunPlan, *, sessions, devices, pool, db_factory,
         error = f"the device run failed ({type(exc).__name__})"
     finally:
         if current is not None and not current.runner.state.finished:
-            current.runner.request_stop(SUPERVISION_ENDED_REASON)
-        for job in fits:
+            current.runner.request_stop(stop.reason or SUPERVISION_ENDED_REASON)
+        for job in fits:  # a queued fit never runs; a running one ends in its worker, its result dropped
             if not job.done():
                 job.cancel()
 
@@ -414,3 +509,4 @@ async def supervise(plan: DeviceRunPlan, *, sessions, devices, pool, db_factory,
             if confirms is not None:
                 confirms.pop(rid, None)
             registry.finish(rid)
+            stop.ended.set()

@@ -69,7 +69,8 @@ class ProgressRegistry:
             live = event.get("live")
             for key in ("record", "records", "configuration", "stage", "fraction", "overall", "suggestion",
                         # a device run's: the pose, its session, the sessions so far, the fit quality per record
-                        "device_id", "angles_deg", "session_id", "session_ids", "fits", "fitted_records"):
+                        "device_id", "angles_deg", "session_id", "session_ids", "fits", "fitted_records",
+                        "stopping"):  # a device run's stop under way: its reason
                 if key in event:
                     row[key] = event[key]
             row["updated_at"] = time.time()

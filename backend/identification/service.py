@@ -31,6 +31,8 @@ __all__ = [
     "history",
     "mark_interrupted",
     "latest_leg",
+    "run_of_session",
+    "session_excitation",
 ]
 
 #: Largest upload: four 20 s records at 1 kHz are about 3 MB of CSV.
@@ -222,4 +224,92 @@ def latest_leg(db: Session, *, patient_id: int) -> dict | None:
         "leg_std": {n: float(std.get(n) or 0.0) for n in names},
         "identification_id": row.id,
         "configuration": equivalent.get("configuration"),
+    }
+
+
+def run_of_session(db: Session, *, patient_id: int, session_id: str) -> Identification | None:
+    """The device run (identification of source ``device``) a session of mode ``identification`` belongs to."""
+    rows = db.scalars(select(Identification).where(Identification.patient_id == patient_id, Identification.source == "device")
+                      .order_by(Identification.created_at.desc(), Identification.id.desc()))
+    return next((row for row in rows if session_id in (row.session_ids or [])), None)
+
+
+def _number(value) -> float | None:
+    return float(value) if isinstance(value, (int, float)) and not isinstance(value, bool) else None
+
+
+def session_excitation(*, session_id: str, metadata: dict | None, gains: dict | None, run: Identification | None) -> dict:
+    """What one identification session ran with, for its review: configuration, force gain, excitation design.
+
+    Parameters
+    ----------
+    session_id : str
+    metadata : dict or None
+        The recording's metadata (:attr:`backend.recording.reader.Recording.metadata`):
+        its ``identification`` (configuration, duration, seed, design, force loop)
+        and ``limits`` are what the session was started with. None when the
+        recording is gone: the rest then comes from ``gains`` and ``run``.
+    gains : dict or None
+        The session row's ``gains`` column (``{"identification": {"force_gain_kp": kp}}``).
+    run : Identification or None
+        The device run the session belongs to (:func:`run_of_session`).
+
+    Returns
+    -------
+    dict
+        ``session_id``; ``configuration`` (``label``, ``angles_deg``) or None;
+        ``force_gain_kp`` (the force loop's ``target = r + kp (r - F)``: N per N);
+        ``duration_s`` and ``seed`` of the excitation; ``design`` (``band_hz``,
+        ``target_peak_m``, ``predicted_peak_m``, ``peak_force_N``, ``n_samples``,
+        ``period_s``), ``force_loop`` (``kp_max``, ``spectral_radius``,
+        ``force_pole_abs``, ``tau_a_s``, ``air_stiffness_N_per_m``) and
+        ``limits`` (``max_force_N``, ``safe_band_m``, ``stroke_m``), each None
+        when not known; ``run`` (``identification_id``, ``status``, ``record``,
+        ``records``, ``fit_percent``) or None; ``source``: ``"recording"`` or
+        ``"session row"`` (where the settings were read).
+
+    Examples
+    --------
+    >>> out = session_excitation(session_id="s1", metadata=None, gains={"identification": {"force_gain_kp": 10.0}}, run=None)
+    >>> out["force_gain_kp"], out["configuration"], out["source"]
+    (10.0, None, 'session row')
+    """
+    meta = metadata or {}
+    ident = meta.get("identification") if isinstance(meta.get("identification"), dict) else {}
+    stored = ((gains or {}).get("identification") or {}) if isinstance(gains, dict) else {}
+    device = ((run.result or {}).get("device") or {}) if run is not None else {}
+    index = (run.session_ids or []).index(session_id) if run is not None and session_id in (run.session_ids or []) else None
+
+    configuration = ident.get("configuration")
+    if not isinstance(configuration, dict) and index is not None and index < len(run.configurations or []):
+        from backend.identification.records import RecordError, parse_configuration
+
+        try:
+            configuration = parse_configuration(run.configurations[index]).to_dict()
+        except RecordError:
+            configuration = None
+    force_loop = ident.get("force_loop") if isinstance(ident.get("force_loop"), dict) else None
+    kp = _number(stored.get("force_gain_kp"))
+    if kp is None and force_loop is not None:
+        kp = _number(force_loop.get("kp"))
+    if kp is None:
+        kp = _number(device.get("force_gain"))
+    design = ident.get("design") if isinstance(ident.get("design"), dict) else None
+    quality = next((q for q in device.get("quality") or [] if q.get("session_id") == session_id), None)
+    return {
+        "session_id": session_id,
+        "configuration": configuration if isinstance(configuration, dict) else None,
+        "force_gain_kp": kp,
+        "duration_s": _number(ident.get("duration_s")) if "duration_s" in ident else _number(device.get("duration_s")),
+        "seed": ident.get("seed") if isinstance(ident.get("seed"), int) else None,
+        "design": None if design is None else {k: design.get(k) for k in (
+            "band_hz", "target_peak_m", "predicted_peak_m", "peak_force_N", "n_samples", "period_s")},
+        "force_loop": None if force_loop is None else {k: force_loop.get(k) for k in (
+            "kp_max", "spectral_radius", "force_pole_abs", "tau_a_s", "air_stiffness_N_per_m")},
+        "limits": {k: meta["limits"].get(k) for k in ("max_force_N", "safe_band_m", "stroke_m")}
+        if isinstance(meta.get("limits"), dict) else None,
+        "run": None if run is None else {
+            "identification_id": run.id, "status": run.status, "record": None if index is None else index + 1,
+            "records": len(run.configurations or []), "fit_percent": (quality or {}).get("fit_percent")},
+        "source": "recording" if ident else "session row",
     }

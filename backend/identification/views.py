@@ -15,9 +15,15 @@ device offline, busy, e-stopped or not a pneumatic rig with an identification
 set-up, 422 a bad configuration or duration, an unstable force gain, an
 excitation the patient's limits would clip) → 202 with the ``running`` row
 (``source`` ``"device"``, its ``session_ids`` as they start).
+``POST /api/identifications/{identification_id}/stop``  stop a device run at whatever
+step it is (exciting, waiting for a pose, between configurations, fitting): it fails
+with "stopped by <user> ..." and keeps its sessions.
 ``GET  /api/patients/{patient_id}/identifications``  the history (trend view).
 ``GET  /api/identifications/{identification_id}``    one, with the fit's traces
 (and ``progress`` while it runs: record k of n, stage, live samples).
+``GET  /api/sessions/{session_id}/identification``  what a session of mode
+``identification`` ran with (its review shows it): configuration, force gain kp,
+the excitation's design and the force loop's check, its place in the device run.
 
 Therapists assigned to the patient (and admins) identify; whoever may see the
 patient may read. Every call is audited.
@@ -35,7 +41,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from sqlalchemy.orm import Session
 
 from backend.audit.service import record
-from backend.auth.dependencies import client_ip, get_db, require_role
+from backend.auth.dependencies import client_ip, get_db, require_role, urgent
 from backend.compute import ComputePool, ComputeUnavailable
 from backend.identification.jobs import progress_queue, registry_of, relay
 from backend.identification.models import Identification
@@ -49,7 +55,7 @@ from backend.identification.rig import (
 )
 from backend.identification.device_run import MAX_DURATION_S as DEVICE_MAX_DURATION_S
 from backend.identification.device_run import MIN_DURATION_S as DEVICE_MIN_DURATION_S
-from backend.identification.device_run import DeviceRunPlan, plan_job, supervise
+from backend.identification.device_run import DeviceRunPlan, RunStop, plan_job, supervise
 from backend.identification.force_loop import DEFAULT_FORCE_GAIN
 from backend.identification.subject import SubjectError, subject_from_dict
 from backend.identification.service import (
@@ -60,6 +66,8 @@ from backend.identification.service import (
     history,
     parse_records,
     rig_job,
+    run_of_session,
+    session_excitation,
     start,
     subject_of,
 )
@@ -69,10 +77,12 @@ from backend.patient.service import PatientNotFound, visible_patient
 from backend.timeutil import as_utc
 from backend.user.models import ROLES, User
 
-__all__ = ["router", "IdentificationCreate", "RigRunCreate", "IdentificationRead"]
+__all__ = ["router", "IdentificationCreate", "RigRunCreate", "IdentificationRead", "IdentificationSessionRead"]
 
 #: Longest record of a simulated-rig run (the paper's 20 s, with room).
 MAX_RIG_DURATION_S = 60.0
+#: Longest the stop route waits for the run to end (its session's stop, the rig set back, the row stored) [s].
+STOP_WAIT_S = 10.0
 
 log = logging.getLogger(__name__)
 router = APIRouter(tags=["identification"])
@@ -361,12 +371,15 @@ async def device_run_route(
                          confirm_pose=(not info.get("simulated")) if spec.confirm_pose is None else spec.confirm_pose)
     registry = registry_of(app)
     registry.start(row.id, records=len(labels), configuration=labels[0])
+    stops = _stops(app)
+    stops[row.id] = RunStop()
     task = asyncio.create_task(supervise(plan, sessions=app.state.sessions, devices=app.state.devices, pool=pool,
                                          db_factory=app.state.db, registry=registry, zenoh_session=app.state.zenoh,
-                                         confirms=_confirms(app)))
+                                         confirms=_confirms(app), stop=stops[row.id]))
     app.state.background_tasks.add(task)
     task.add_done_callback(app.state.background_tasks.discard)
     task.add_done_callback(lambda _t, device_id=spec.device_id: runs.pop(device_id, None))
+    task.add_done_callback(lambda _t, rid=row.id: stops.pop(rid, None))
     return _read(row, traces=False, progress=registry.get(row.id))
 
 
@@ -376,6 +389,14 @@ def _runs_by_device(app) -> dict:
     if runs is None:
         runs = app.state.identification_runs = {}
     return runs
+
+
+def _stops(app) -> dict:
+    """The stop handle of each device run in progress, by identification id (one per app)."""
+    stops = getattr(app.state, "identification_stops", None)
+    if stops is None:
+        stops = app.state.identification_stops = {}
+    return stops
 
 
 def _confirms(app) -> dict:
@@ -414,6 +435,46 @@ async def confirm_pose_route(identification_id: PathId, request: Request, db: Se
     return _read(row, traces=False, progress=registry.get(identification_id))
 
 
+@router.post("/api/identifications/{identification_id}/stop", response_model=IdentificationRead, responses={404: {}, 409: {}})
+@urgent
+async def stop_route(identification_id: PathId, request: Request, db: Session = Depends(get_db), user: User = Depends(carers)):
+    """Stop a device run now, whatever it is doing: exciting a configuration, waiting for a pose, designing, fitting.
+
+    The configuration being excited is stopped (its session ends ``stopped``
+    with this reason), nothing moves after it, a pending fit is abandoned; the
+    identification fails with "stopped by <user> <at which step>" and keeps its
+    sessions. Answers once the run has ended (at most :data:`STOP_WAIT_S`; the
+    row may still be ``running`` after that, its stop under way).
+    """
+    registry = registry_of(request.app)
+
+    def check() -> Identification:
+        row = db.get(Identification, identification_id)
+        if row is None:
+            raise HTTPException(404, "unknown identification")
+        _patient(db, user, row.patient_id, treat=True)
+        return row
+
+    row = await asyncio.to_thread(check)
+    stop = _stops(request.app).get(identification_id)
+    if stop is None or row.status != "running":
+        raise HTTPException(409, "this identification is not a device run in progress: there is nothing to stop")
+    if stop.request(f"stopped by {user.username}"):  # in the event loop's thread, as the supervision waits on it
+        registry.update(identification_id, {"stopping": stop.reason})
+    try:
+        await asyncio.wait_for(stop.ended.wait(), STOP_WAIT_S)
+    except TimeoutError:
+        pass
+
+    def answer() -> IdentificationRead:
+        record(db, action="patient.identification.stop", actor=user, target_type="identification", target_id=row.id,
+               patient_id=row.patient_id, ip=client_ip(request))
+        db.refresh(row)
+        return _read(row, traces=False, progress=registry.get(identification_id))
+
+    return await asyncio.to_thread(answer)
+
+
 @router.get("/api/patients/{patient_id}/identifications", response_model=list[IdentificationRead], responses={404: {}})
 def list_route(patient_id: PathId, request: Request, db: Session = Depends(get_db), user: User = Depends(anyone)):
     patient = _patient(db, user, patient_id)
@@ -425,6 +486,48 @@ def list_route(patient_id: PathId, request: Request, db: Session = Depends(get_d
     record(db, action="patient.identification.read", actor=user, target_type="patient", target_id=patient.id,
            patient_id=patient.id, ip=client_ip(request))
     return rows
+
+
+class IdentificationSessionRead(BaseModel):
+    """What one session of mode ``identification`` ran with (:func:`backend.identification.service.session_excitation`)."""
+
+    session_id: str
+    configuration: dict[str, Any] | None = Field(description="label and angles_deg (θ1, θ2, θ3) [deg]")
+    force_gain_kp: float | None = Field(description="the rig's force-loop gain kp [N/N]: target = r + kp (r - F)")
+    duration_s: float | None
+    seed: int | None
+    design: dict[str, Any] | None = Field(
+        description="band_hz, target_peak_m, predicted_peak_m, peak_force_N, n_samples, period_s")
+    force_loop: dict[str, Any] | None = Field(
+        description="kp_max, spectral_radius, force_pole_abs, tau_a_s, air_stiffness_N_per_m")
+    limits: dict[str, Any] | None = Field(description="max_force_N, safe_band_m, stroke_m")
+    run: dict[str, Any] | None = Field(description="identification_id, status, record, records, fit_percent")
+    source: str = Field(description="recording, or session row when the recording is gone")
+
+
+@router.get("/api/sessions/{session_id}/identification", response_model=IdentificationSessionRead, responses={404: {}})
+def session_route(session_id: str, request: Request, db: Session = Depends(get_db), user: User = Depends(anyone)):
+    """An identification session's configuration, force gain and excitation, read from its recording and row."""
+    from backend.recording.reader import RecordingError, open_recording
+    from backend.session.service import visible_session_record
+
+    try:
+        row = visible_session_record(db, user=user, session_id=session_id)
+    except PatientNotFound as exc:
+        raise HTTPException(404, f"unknown session {session_id!r}") from exc
+    if row.mode != "identification":
+        raise HTTPException(404, f"session {session_id} is not an identification session (mode {row.mode})")
+    metadata = None
+    if row.recording_path:
+        try:
+            metadata = open_recording(row.recording_path).metadata  # the head only: no frame is read
+        except (RecordingError, OSError):
+            pass  # gone or unreadable: the row and the run still say most of it
+    run = run_of_session(db, patient_id=row.patient_id, session_id=session_id)
+    found = IdentificationSessionRead(**session_excitation(session_id=session_id, metadata=metadata, gains=row.gains, run=run))
+    record(db, action="patient.identification.read", actor=user, target_type="session", target_id=session_id,
+           patient_id=row.patient_id, ip=client_ip(request))
+    return found
 
 
 @router.get("/api/identifications/{identification_id}", response_model=IdentificationRead, responses={404: {}})

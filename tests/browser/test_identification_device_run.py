@@ -5,8 +5,9 @@ Only the rig is offered (not the knee exoskeleton). Configurations 2 and 3, 5 s 
 says what to set the leg to and advances (exciting), the live force and displacement are drawn, the
 fit quality of configuration 2 arrives while configuration 3 runs, then the pooled result shows the
 nine joint parameters, the quality per configuration and links to the two sessions; the run is in the
-history as a rig identification. A second run (configuration 1, 10 s) stopped during its excitation
-fails with the reason, its session listed.
+history as a rig identification. A second run (configuration 1, 5 s) stopped during its excitation
+fails with who stopped it and where, its session listed; that session's review says what it ran with
+(configuration, force gain kp, excitation) in place of the admittance gains.
 """
 
 from __future__ import annotations
@@ -14,17 +15,29 @@ from __future__ import annotations
 import os
 import re
 import shutil
+import uuid
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
 
 from tests.browser.test_live_session import _log_in, page  # noqa: F401  (the page fixture)
+from tests.conftest import Backend
 
 playwright = pytest.importorskip("playwright.sync_api")
 
 pytestmark = pytest.mark.browser
 
 PARAMETERS = ("K1", "K2", "K3", "C1", "C2", "C3", "J1", "J2", "J3")
+
+
+@pytest.fixture
+def backend():
+    """A backend whose children run single-threaded BLAS: the fits' 7 x 7 matrices gain nothing from
+    OpenBLAS's threads, which only contend for the cores (the final fit took several times longer)."""
+    b = Backend(f"t{uuid.uuid4().hex[:10]}", extra_env={"OPENBLAS_NUM_THREADS": "1"})
+    yield b
+    b.close()
 
 
 def _choose(page, configurations: set[str], duration_s: str) -> None:
@@ -37,8 +50,8 @@ def _choose(page, configurations: set[str], duration_s: str) -> None:
 def test_identify_the_leg_on_the_rig_step_by_step_then_stop_a_run(backend, device_process, page, tmp_path):  # noqa: F811
     expect = playwright.expect
     pid = backend.patient_id
-    device_process("rig-1", kind="pneumatic")
-    device_process("exo-1", kind="knee_exo")
+    with ThreadPoolExecutor(2) as starting:  # at once: each process takes seconds to come online
+        list(starting.map(lambda d: device_process(d[0], kind=d[1]), (("rig-1", "pneumatic"), ("exo-1", "knee_exo"))))
     _log_in(page, backend)
     page.goto(backend.url + f"/patients/{pid}/identification")
 
@@ -109,24 +122,25 @@ def test_identify_the_leg_on_the_rig_step_by_step_then_stop_a_run(backend, devic
     page.screenshot(path=str(tmp_path / "identification-device-run-full.png"), full_page=True)
     # The nine parameters, the quality per configuration and the session links in one 1400 x 900 view.
     page.get_by_test_id("device-quality-table").evaluate("el => el.scrollIntoView({block: 'end'})")
-    page.wait_for_timeout(300)  # the charts' first paint
+    # The charts' first paint after the scroll: two animation frames.
+    page.evaluate("() => new Promise((done) => requestAnimationFrame(() => requestAnimationFrame(done)))")
     shot = tmp_path / "identification-device-run.png"
     page.screenshot(path=str(shot))
     if os.environ.get("REHAB_SCREENSHOT_DIR"):  # refresh the screenshot committed under docs/
         shutil.copy(shot, Path(os.environ["REHAB_SCREENSHOT_DIR"]) / shot.name)
 
-    # -- a run stopped during its excitation fails with the reason ------------------------------------
+    # -- a run stopped during its excitation fails with who stopped it and where ----------------------
     page.evaluate("window.scrollTo(0, 0)")
-    _choose(page, {"1"}, "10")
+    _choose(page, {"1"}, "5")
     page.get_by_test_id("btn-start-device-run").click()
+    stop = page.get_by_test_id("btn-stop-device-run")
+    expect(stop).to_be_enabled(timeout=60_000)  # at every step of the run, not only during an excitation
     expect(page.get_by_test_id("device-step-0")).to_have_attribute("data-state", "exciting", timeout=90_000)
     expect(page.get_by_test_id("device-set-leg")).to_contain_text("θ1 = 110°, θ2 = 5°, θ3 = −100°")
-    stop = page.get_by_test_id("btn-stop-device-run")
-    expect(stop).to_be_enabled()
     stop.click()
     failed = page.get_by_test_id("ident-failed")
-    expect(failed).to_contain_text("did not complete", timeout=90_000)
-    expect(failed).to_contain_text("configuration 1")
+    expect(failed).to_contain_text("stopped by therapist during configuration 1 (record 1 of 1)", timeout=90_000)
+    expect(failed).to_contain_text("its 1 session recording is kept")
     stopped = backend.client.get(f"/api/patients/{pid}/identifications").json()[0]
     assert stopped["status"] == "failed" and len(stopped["session_ids"]) == 1, stopped
     expect(page.get_by_test_id("device-run-session-0")).to_have_attribute(
@@ -134,8 +148,14 @@ def test_identify_the_leg_on_the_rig_step_by_step_then_stop_a_run(backend, devic
     expect(page.get_by_test_id("device-step-state-0").locator(".badge")).to_have_text("did not complete")
     page.screenshot(path=str(tmp_path / "identification-device-run-stopped.png"), full_page=True)
 
-    # The session link opens the review of the recorded (stopped) configuration.
+    # The session link opens the review of the recorded (stopped) configuration: what it ran with in
+    # place of the admittance gains (an identification session has none).
     page.get_by_test_id("device-run-session-0").click()
     expect(page.get_by_test_id("review-info")).to_contain_text("identification", timeout=30_000)
+    expect(page.get_by_test_id("review-gains")).to_have_text(
+        "configuration 1 (θ1 = 110°, θ2 = 5°, θ3 = −100°) · force gain kp 10 N/N · 5 s random force")
+    expect(page.get_by_test_id("review-identification-band")).to_have_text(re.compile(r"^\d[\d.]*–\d[\d.]* Hz$"))
+    expect(page.get_by_test_id("review-identification-run")).to_have_text(
+        f"record 1 of 1 of identification #{stopped['id']} (failed)")
     expect(page.get_by_test_id("review-key-charts")).to_be_visible(timeout=60_000)
     page.screenshot(path=str(tmp_path / "identification-session-review.png"), full_page=True)

@@ -1,5 +1,9 @@
 """Prediction-error identification: structural identifiability, the pooled fit, honest uncertainty."""
 
+import multiprocessing as mp
+import os
+from concurrent.futures import ProcessPoolExecutor
+
 import numpy as np
 import pytest
 
@@ -94,15 +98,22 @@ def test_three_parameter_foot_model_for_comparison(nominal_records):
     assert set(foot.parameters) == {"M", "C", "K"}
 
 
+def _covered(truth_vector, seed, trial, duration_s):
+    """One pooled fit of four records of ``truth``: which parameters its 2 sigma covers."""
+    truth = LegParameters.from_vector(truth_vector)
+    records = [simulate_record(truth, c, seed=seed * 1000 + 10 * trial + int(c), duration_s=duration_s) for c in "1234"]
+    result = fit_pooled(records, TABLE2_SUBJECT)
+    return np.array([result.parameters[n].covers(getattr(truth, n)) for n in PARAMETER_NAMES], dtype=float)
+
+
 def _coverage(n_fits, seed, duration_s=20.0):
     rng = np.random.default_rng(seed)
-    covered = np.zeros(9)
-    for trial in range(n_fits):
-        truth = LegParameters.from_vector(TABLE3_NOMINAL.as_vector() * rng.uniform(0.7, 1.3, 9))
-        records = [simulate_record(truth, c, seed=seed * 1000 + 10 * trial + int(c), duration_s=duration_s) for c in "1234"]
-        result = fit_pooled(records, TABLE2_SUBJECT)
-        covered += [result.parameters[n].covers(getattr(truth, n)) for n in PARAMETER_NAMES]
-    return covered / n_fits
+    truths = [TABLE3_NOMINAL.as_vector() * rng.uniform(0.7, 1.3, 9) for _ in range(n_fits)]
+    # The fits are independent and single-threaded: one process per core (spawned, not a
+    # fork of this process, whose earlier tests may have left threads running).
+    with ProcessPoolExecutor(max_workers=min(n_fits, os.cpu_count() or 1), mp_context=mp.get_context("spawn")) as pool:
+        covered = list(pool.map(_covered, truths, [seed] * n_fits, range(n_fits), [duration_s] * n_fits))
+    return np.sum(covered, axis=0) / n_fits
 
 
 def test_two_sigma_intervals_cover_the_truth_20_records():

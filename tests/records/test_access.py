@@ -41,6 +41,8 @@ POLICY: dict[tuple[str, str], set[str] | None] = {
     ("POST", "/api/patients/{patient_id}/identifications/rig-run"): CARERS,
     ("POST", "/api/patients/{patient_id}/identifications/device-run"): CARERS,
     ("POST", "/api/identifications/{identification_id}/confirm-pose"): CARERS,
+    ("POST", "/api/identifications/{identification_id}/stop"): CARERS,
+    ("GET", "/api/sessions/{session_id}/identification"): ALL,
     ("GET", "/api/patients/{patient_id}/identifications"): ALL,
     ("GET", "/api/identifications/{identification_id}"): ALL,
     ("POST", "/api/patients/{patient_id}/cable-calibrations"): CARERS,

@@ -111,6 +111,8 @@ export interface RunProgress {
   /** Device run: the pooled fit so far, one entry per finished record, in run order. */
   fits?: DeviceQuality[];
   fitted_records?: number;
+  /** Device run: a stop under way, its reason ("stopped by ana"). */
+  stopping?: string;
 }
 
 /** A device run's fit quality of one record (pooled fit). */
@@ -163,6 +165,36 @@ export interface Identification {
   parameters?: Record<ParameterName, ParameterEstimate> | null;
 }
 
+/** What one session of mode `identification` ran with (`GET /api/sessions/{id}/identification`). */
+export interface IdentificationSession {
+  session_id: string;
+  configuration: { label: string; angles_deg: number[] } | null;
+  /** The rig's force-loop gain kp [N/N]: the valves' target is r + kp (r − F). */
+  force_gain_kp: number | null;
+  duration_s: number | null;
+  seed: number | null;
+  design: {
+    band_hz: [number, number] | null;
+    target_peak_m: number | null;
+    predicted_peak_m: number | null;
+    peak_force_N: number | null;
+    n_samples: number | null;
+    period_s: number | null;
+  } | null;
+  force_loop: {
+    kp_max: number | null;
+    spectral_radius: number | null;
+    force_pole_abs: number | null;
+    tau_a_s: number | null;
+    air_stiffness_N_per_m: number | null;
+  } | null;
+  limits: { max_force_N: number | null; safe_band_m: number | null; stroke_m: [number, number] | null } | null;
+  /** The device run it belongs to, and its place in it. */
+  run: { identification_id: number; status: string; record: number | null; records: number; fit_percent: number | null } | null;
+  /** `recording`, or `session row` when the recording is gone (then only some of it is known). */
+  source: string;
+}
+
 export interface RigRunRequest {
   /** Omitted: start in configuration 2 and follow the suggestions (4 records). */
   configurations?: string[];
@@ -204,6 +236,15 @@ export const identifications = {
   /** The therapist has set the leg to the configuration's angles (a run waiting in stage "confirm-pose"). */
   confirmPose: (identificationId: number) =>
     request<Identification>(`/api/identifications/${enc(identificationId)}/confirm-pose`, { method: 'POST' }),
+  /**
+   * Stop a device run at whatever step it is (exciting, waiting for a pose, between configurations,
+   * fitting). The server answers once the run has ended (up to 10 s): the row then says `failed`.
+   */
+  stop: (identificationId: number) =>
+    request<Identification>(`/api/identifications/${enc(identificationId)}/stop`, { method: 'POST', timeoutMs: 15_000 }),
+  /** What a session of mode `identification` ran with: configuration, force gain, excitation design. */
+  session: (sessionId: string, signal?: AbortSignal) =>
+    request<IdentificationSession>(`/api/sessions/${enc(sessionId)}/identification`, { signal }),
   /** Several MB of CSV: give it longer than the default 8 s. */
   upload: (patientId: number, body: UploadRequest) =>
     request<Identification>(`/api/patients/${enc(patientId)}/identifications`, { method: 'POST', body, timeoutMs: 60_000 }),

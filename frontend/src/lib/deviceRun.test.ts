@@ -190,6 +190,17 @@ describe('the step list', () => {
     const unknown = runSteps(row({ status: 'failed', configurations: ['1', '2'], session_ids: ['s1'], error: 'lost' }));
     expect(unknown.map((x) => x.state)).toEqual(['recorded', 'not-run']);
   });
+  it('marks a stopped run by where the stop came: an excitation, between configurations, the fit', () => {
+    const stopped = (error: string, session_ids: string[]) =>
+      runSteps(row({ status: 'failed', session_ids, error })).map((x) => x.state);
+    const kept = 'its 1 session recording is kept';
+    expect(stopped(`stopped by ana during configuration 2 (record 1 of 2): its excitation was stopped; ${kept}`, ['s1']))
+      .toEqual(['failed', 'not-run']);
+    expect(stopped('stopped by ana between configurations, before configuration 3 (2 of 2) was set up: nothing moved '
+      + `after the stop; ${kept}`, ['s1'])).toEqual(['recorded', 'not-run']);
+    expect(stopped('stopped by ana during the fit: the fit was abandoned and no result stored; its 2 session recordings '
+      + 'are kept', ['s1', 's2'])).toEqual(['recorded', 'recorded']);
+  });
   it('finds the sessions wherever the row has them', () => {
     expect(runSessionIds(row({ session_ids: null }, { session_ids: ['a'] }))).toEqual(['a']);
     expect(runSessionIds(row({ session_ids: ['b'] }))).toEqual(['b']);
@@ -203,6 +214,9 @@ describe('texts', () => {
     expect(runStatusText(row({}, { stage: 'exciting', fraction: 0.25 }))).toBe(
       'Configuration 2 (1 of 2): exciting the leg and recording (25 %)');
     expect(runStatusText(row({}, { stage: 'fitting', record: 2 }))).toBe('All configurations recorded: fitting the joint parameters');
+    // A stop under way says so at any stage (the fit's included).
+    expect(runStatusText(row({}, { stage: 'fitting', record: 2, stopping: 'stopped by ana' }))).toBe(
+      'Stopping the run (stopped by ana): nothing more moves');
     expect(overallPercent({ overall: 0.456 })).toBe(46);
     expect(overallPercent({ overall: 1.3 })).toBe(100);
     expect(overallPercent(null)).toBe(0);

@@ -290,6 +290,7 @@ export function overallPercent(p: Pick<RunProgress, 'overall'> | null | undefine
 /** What the run is doing now, in one line (for the progress bar). */
 export function runStatusText(row: Identification): string {
   const p = row.progress;
+  if (p?.stopping) return `Stopping the run (${p.stopping}): nothing more moves`;
   if (!p || p.stage === 'queued') return 'Starting: checking the rig and designing the first excitation';
   const where = `Configuration ${p.configuration ?? '—'} (${Math.max(1, p.record)} of ${p.records})`;
   if (p.stage === 'confirm-pose') return `${where}: waiting for you to set the leg and confirm`;

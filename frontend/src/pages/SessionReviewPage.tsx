@@ -1,6 +1,7 @@
 import { useCallback, useEffect, useMemo, useRef, useState } from 'react';
 import { Link, useParams } from 'react-router-dom';
 import { ApiError, api, errorMessage } from '../api/client';
+import { identifications, type IdentificationSession } from '../api/identification';
 import { recordings } from '../api/records';
 import type { RecordingEvent, RecordingSeries, RecordingSummary } from '../api/recordTypes';
 import { Button } from '../components/Button';
@@ -13,6 +14,7 @@ import { EVENT_STYLE, ReviewChart, type ChartColumns } from '../components/Revie
 import { SessionStateBadge } from '../components/StatusBadge';
 import { KEY_CHANNELS, isKind } from '../lib/clinicalSummary';
 import { fixed, formatDateTime } from '../lib/format';
+import { excitationRows, excitationSummary, runText } from '../lib/identificationSession';
 import { settingsSummary } from '../lib/kneeFormat';
 import { normalizeEvents, normalizeSummary } from '../lib/recording';
 import { MAX_SERIES_POINTS } from '../lib/query';
@@ -156,12 +158,49 @@ function EventsCard({ events, onPick }: { events: RecordingEvent[]; onPick: (e: 
   );
 }
 
+/** An identification session (seed 003 on the rig): the configuration, the force gain and the excitation it ran with. */
+function IdentificationCard({ data, patientId }: { data: IdentificationSession; patientId: number | undefined }) {
+  const run = runText(data.run);
+  return (
+    <Card title="Identification excitation">
+      <dl className="kv" data-testid="review-identification" data-source={data.source}>
+        {excitationRows(data).map((r) => (
+          <div key={r.key} className="kv-row">
+            <dt>{r.label}</dt>
+            <dd data-testid={`review-identification-${r.key}`}>{r.value}</dd>
+          </div>
+        ))}
+        {run && data.run && (
+          <div className="kv-row">
+            <dt>Run</dt>
+            <dd data-testid="review-identification-run">
+              {patientId !== undefined ? (
+                <Link to={`/patients/${encodeURIComponent(patientId)}/identification?id=${data.run.identification_id}`}>{run}</Link>
+              ) : run}
+            </dd>
+          </div>
+        )}
+      </dl>
+      {data.source !== 'recording' && (
+        <p className="muted">The recording is gone: only what the session row and its run kept is shown.</p>
+      )}
+    </Card>
+  );
+}
+
 export function SessionReviewPage() {
   const { id = '' } = useParams();
   const session = useLoad((signal) => api.getSession(id, signal), [id]);
   const summary = useLoad(async (signal) => normalizeSummary(await recordings.summary(id, signal)), [id]);
   const events = useLoad(async (signal) => normalizeEvents(await recordings.events(id, signal)), [id]);
   const clinical = useLoad((signal) => recordings.clinicalSummary(id, signal), [id]);
+  // An identification session has no admittance gains: what it ran with is the excitation's.
+  // (SessionMode lists the modes a client may start; the wire has the backend's own too.)
+  const identifying = (session.data?.mode as string | undefined) === 'identification';
+  const excitation = useLoad(
+    async (signal) => (identifying ? identifications.session(id, signal) : null),
+    [id, identifying],
+  );
 
   const duration = summary.data?.duration_s ?? session.data?.recording?.duration_s ?? null;
   const channels = useMemo(() => {
@@ -319,10 +358,19 @@ export function SessionReviewPage() {
               <dt>Mode</dt>
               <dd>{s.mode}</dd>
             </div>
-            <div>
-              <dt>{(s.device_kind ?? 'pneumatic') === 'pneumatic' ? 'Gains' : 'Settings'}</dt>
-              <dd className="num">{settingsSummary(s)}</dd>
-            </div>
+            {identifying ? (
+              <div>
+                <dt>Excitation</dt>
+                <dd data-testid="review-gains">
+                  {excitation.data ? excitationSummary(excitation.data) : excitation.error ? '—' : 'loading…'}
+                </dd>
+              </div>
+            ) : (
+              <div>
+                <dt>{(s.device_kind ?? 'pneumatic') === 'pneumatic' ? 'Gains' : 'Settings'}</dt>
+                <dd className="num" data-testid="review-gains">{settingsSummary(s)}</dd>
+              </div>
+            )}
             <div>
               <dt>Started</dt>
               <dd>{formatDateTime(s.started_at)}</dd>
@@ -346,6 +394,12 @@ export function SessionReviewPage() {
         )}
       </Card>
 
+      {excitation.data && <IdentificationCard data={excitation.data} patientId={s?.patient_id} />}
+      {excitation.error && (
+        <Alert tone="warning" title="Could not load what the identification session ran with" testId="review-identification-error">
+          {excitation.error}
+        </Alert>
+      )}
       {session.error && (
         <Alert tone="danger" title={notFound ? 'Session not found' : 'Could not load the session'} testId="review-error">
           {notFound ? 'There is no such session, or its patient is not shared with you.' : session.error}

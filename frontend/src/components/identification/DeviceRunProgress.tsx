@@ -1,5 +1,6 @@
 import { useMemo, useState } from 'react';
 import { Link } from 'react-router-dom';
+import { ApiError, errorMessage } from '../../api/client';
 import { identifications, type Identification } from '../../api/identification';
 import { useUser } from '../../auth/AuthContext';
 import { canStopSessions } from '../../auth/roles';
@@ -97,18 +98,41 @@ export function StepList({ steps, testId = 'device-steps' }: { steps: RunStep[];
   );
 }
 
-/** Stop / E-STOP of the configuration being excited (its session); a stopped run fails, its recordings stay. */
-function StopControls({ sessionId }: { sessionId: string | null }) {
+/**
+ * Stop ends the run at whatever step it is (exciting, waiting for the pose, between configurations,
+ * fitting): nothing moves after it, the recordings made so far stay. E-STOP acts on the
+ * configuration being excited (its session), the only time there is one to e-stop.
+ */
+function StopControls({ identificationId, sessionId, stopping }: {
+  identificationId: number;
+  sessionId: string | null;
+  stopping: boolean;
+}) {
   const mayStop = canStopSessions(useUser());
-  const { stop, estop, pending, error } = useSessionCommands(sessionId ?? '');
+  const { estop, error: estopError } = useSessionCommands(sessionId ?? '');
+  const [pending, setPending] = useState(false);
+  const [stopError, setStopError] = useState<string | null>(null);
+  const stop = async () => {
+    setPending(true);
+    setStopError(null);
+    try {
+      await identifications.stop(identificationId); // the page's poll shows the ended run
+    } catch (e) {
+      // 409: the run had ended meanwhile (nothing left to stop); the poll shows how.
+      if (!(e instanceof ApiError && e.status === 409)) setStopError(`Stop request failed: ${errorMessage(e)}.`);
+    } finally {
+      setPending(false);
+    }
+  };
+  const error = stopError ?? estopError;
   return (
     <>
       <div className="calib-actions">
         <Button variant="primary" disabled data-testid="btn-start-device-run-running">Running…</Button>
         {mayStop && (
-          <Button variant="stop" onClick={stop} disabled={!sessionId || pending === 'stop'} data-testid="btn-stop-device-run"
-            title={sessionId ? 'Stop this configuration: the run ends, its recordings stay' : 'Nothing moves now'}>
-            Stop
+          <Button variant="stop" onClick={() => void stop()} disabled={pending || stopping} data-testid="btn-stop-device-run"
+            title="Stop the run now: the excitation stops, nothing more moves, the recordings made so far stay">
+            {pending || stopping ? 'Stopping…' : 'Stop'}
           </Button>
         )}
         {/* Never disabled (the house rule); shown while a session runs, the only time the API can e-stop. */}
@@ -120,7 +144,7 @@ function StopControls({ sessionId }: { sessionId: string | null }) {
         {sessionId ? (
           <Link to={`/session/${encodeURIComponent(sessionId)}`}>Watch the session live</Link>
         ) : (
-          <span className="muted">Stop and E-STOP act on the excitation; the rig&apos;s hardware emergency stop always works.</span>
+          <span className="muted">Nothing moves now. Stop ends the run; the rig&apos;s hardware emergency stop always works.</span>
         )}
       </div>
       {error && <Alert tone="danger" title="Could not stop" testId="device-run-stop-error">{error}</Alert>}
@@ -171,7 +195,8 @@ export function DeviceRunProgress({ row, simulated }: { row: Identification; sim
         <span className="muted" data-testid="device-run-percent"> · {percent} % of the run</span>
       </p>
       {p?.stage === 'confirm-pose' && current && <ConfirmPose identificationId={row.id} configuration={current.configuration} />}
-      <StopControls sessionId={p?.stage === 'exciting' ? (p.session_id ?? null) : null} />
+      <StopControls identificationId={row.id} sessionId={p?.stage === 'exciting' ? (p.session_id ?? null) : null}
+        stopping={!!p?.stopping} />
       <StepList steps={steps} />
       {suggestion && (
         <p data-testid="device-run-suggestion">
