@@ -8,10 +8,11 @@ the clinic's ``zenohd`` routers.
 In a router mesh with mutual TLS (``deploy/README.md``) the backend presents its
 certificate: ``REHAB_ZENOH_TLS_CA`` (the root CA), ``REHAB_ZENOH_TLS_CERT`` and
 ``REHAB_ZENOH_TLS_KEY`` (its own pair, ``rehab certs issue --role backend``), with
-``REHAB_ZENOH_MODE=client`` and ``REHAB_ZENOH_CONNECT=tls/HOST:PORT``.  Every Zenoh
-session of the node reads those variables itself (:func:`hardware.zenoh_config.make_config`):
-the web process and its children (session workers, recorders, 3-D viewer), which
-inherit its environment.
+``REHAB_ZENOH_MODE=client`` and ``REHAB_ZENOH_CONNECT=tls/HOST:PORT``.  The web
+process's Zenoh session gets them explicitly, from :attr:`Settings.zenoh_tls`
+(``make_config(tls=settings.zenoh_tls)`` in :mod:`backend.app`); its children
+(session workers, recorders, 3-D viewer) inherit its environment and read the
+same variables themselves (:func:`hardware.zenoh_config.make_config`'s default).
 """
 
 from __future__ import annotations
@@ -38,7 +39,8 @@ class Settings:
     zenoh_listen: list[str] = field(default_factory=lambda: [DEFAULT_ROUTER_ENDPOINT])
     zenoh_connect: list[str] = field(default_factory=list)
     # The node's TLS files (REHAB_ZENOH_TLS_*). Read here to refuse a mode that would
-    # bypass the router's ACL; the Zenoh sessions take them from the environment.
+    # bypass the router's ACL, and passed to the web process's Zenoh session; the
+    # child processes' sessions read the same variables from their inherited environment.
     zenoh_tls: TlsFiles | None = None
     frontend_dir: Path = Path(__file__).resolve().parent.parent / "frontend" / "dist"
     rig_profile: str = "seed-002"

@@ -23,6 +23,12 @@ Two pages keep a policy of their own:
 
 A route's own header wins: the middleware adds only what a response lacks.
 
+Error responses carry them too.  An unhandled exception's 500 is Starlette's
+``ServerErrorMiddleware``'s, which sits outside every middleware of the app, so
+:class:`SecurityHeaders` answers that 500 itself (the same plain-text body) and
+re-raises for the server's log.  nginx's own error pages (502, 504 when no
+backend answers) get them from the proxy (:mod:`backend.deploy.nginx`).
+
 Over HTTPS (the request's scheme, which uvicorn takes from ``X-Forwarded-Proto``
 of a trusted proxy: ``FORWARDED_ALLOW_IPS``, loopback by default) the response
 also carries ``Strict-Transport-Security``, and the login cookie ``Secure``
@@ -33,6 +39,8 @@ there, and a cookie marked ``Secure`` would not come back.
 from __future__ import annotations
 
 from functools import lru_cache
+
+from starlette.responses import PlainTextResponse
 
 from backend.viewer3d.proxy import PAGE_CSP, PAGE_PATH
 
@@ -133,13 +141,24 @@ class SecurityHeaders:
         if scope["type"] != "http":
             return await self.app(scope, receive, send)
         extra = _encoded(scope.get("scheme", "http"), _csp(scope.get("path", "")))
+        started = False
 
         async def send_with_headers(message):
+            nonlocal started
             if message["type"] == "http.response.start":
+                started = True
                 headers = list(message.get("headers", ()))
                 present = {name.lower() for name, _ in headers}
                 headers.extend(h for h in extra if h[0] not in present)
                 message = {**message, "headers": headers}
             await send(message)
 
-        await self.app(scope, receive, send_with_headers)
+        try:
+            await self.app(scope, receive, send_with_headers)
+        except Exception:
+            # Starlette's ServerErrorMiddleware would send this 500 (its body, debug off)
+            # from outside this middleware, without the headers: send it from here. It
+            # then sees the response started, sends nothing more and re-raises for the log.
+            if not started:
+                await PlainTextResponse("Internal Server Error", status_code=500)(scope, receive, send_with_headers)
+            raise

@@ -30,6 +30,15 @@ What the proxy does, and what it leaves to the backends:
 * Nothing of a patient's goes to the proxy's disk: bodies are buffered in memory
   only, and the access log has no paths (they carry session and patient ids; the
   backend's own log has route templates).
+* The backends set the security headers (:mod:`backend.security_headers`) and
+  nginx passes them as they are, error responses included (its
+  ``proxy_intercept_errors`` is off).  nginx's own error pages (502 when no
+  backend answers, 504 when none answers in time, 413 for a body over the limit,
+  400) are a short JSON ``{"detail": ...}`` of its own with the same headers
+  (:data:`~backend.security_headers.APP_CSP`, nosniff, Referrer-Policy, HSTS):
+  ``add_header ... always`` there only, since on a proxied response it would
+  double the backend's headers, and two CSPs are both enforced (the 3-D view's
+  page has a policy of its own).
 """
 
 from __future__ import annotations
@@ -39,6 +48,8 @@ import re
 import sys
 from collections.abc import Sequence
 from pathlib import PurePosixPath
+
+from backend.security_headers import APP_CSP, HSTS
 
 __all__ = ["EXAMPLE", "render_nginx_conf", "main"]
 
@@ -73,6 +84,13 @@ def _path(value: str, what: str) -> str:
     if not PurePosixPath(value).is_absolute() or _UNSAFE.search(value):
         raise ValueError(f"{what} must be an absolute path without spaces or quotes: {value!r}")
     return value.rstrip("/") or "/"
+
+
+def _quoted(value: str) -> str:
+    # Inside an nginx "...": nothing that ends the string or expands a variable.
+    if re.search(r'["$\\\n]', value):
+        raise ValueError(f"cannot be quoted for nginx: {value!r}")
+    return value
 
 
 def _port(value: int, what: str) -> int:
@@ -193,6 +211,16 @@ http {{
         '' '';
     }}
 
+    # What nginx's own error pages say (a backend's errors pass through as they are).
+    map $status $proxy_error_detail {{
+        400 "bad request";
+        413 "request body too large";
+        502 "no backend answered";
+        503 "no backend available";
+        504 "no backend answered in time";
+        default "the proxy could not pass the request on";
+    }}
+
     upstream rehab_backends {{
 {servers}
         keepalive 16;
@@ -222,6 +250,19 @@ http {{
             # is closed here only once its backend is gone.
             proxy_read_timeout 600s;
             proxy_send_timeout 600s;
+        }}
+
+        # nginx's own error pages, with the backends' security headers ("always": also
+        # on an error status). Internal: the status stays the error's.
+        error_page 400 413 500 502 503 504 /.proxy-error;
+        location = /.proxy-error {{
+            internal;
+            default_type application/json;
+            add_header Content-Security-Policy "{_quoted(APP_CSP)}" always;
+            add_header X-Content-Type-Options nosniff always;
+            add_header Referrer-Policy no-referrer always;
+            add_header Strict-Transport-Security "{_quoted(HSTS)}" always;
+            return 200 '{{"detail": "$proxy_error_detail ($status)"}}';
         }}
     }}
 {redirect}}}

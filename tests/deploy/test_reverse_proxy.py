@@ -1,7 +1,8 @@
 """A backend behind a real nginx (Debian's: ``make test`` installs it), over HTTPS with a
 certificate made here: the security headers, the ``Secure`` login cookie, a live session's
 WebSocket through the proxy, the SPA in Chromium without a CSP violation; and none of the
-HTTPS-only parts over plain HTTP to the backend itself."""
+HTTPS-only parts over plain HTTP to the backend itself.  nginx's own error pages (502,
+504, 413) carry the same headers; two backends behind it take one login and its logout."""
 
 from __future__ import annotations
 
@@ -9,10 +10,13 @@ import datetime as dt
 import ipaddress
 import json
 import re
+import socket
 import ssl
 import subprocess
 import sys
 import time
+import uuid
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -24,7 +28,7 @@ from backend.deploy.nginx import EXAMPLE, render_nginx_conf
 from backend.security_headers import APP_CSP, HSTS
 from backend.viewer3d.proxy import PAGE_CSP
 from tests.browser.test_live_session import CHROMIUM, CHROMIUM_ARGS
-from tests.conftest import PASSWORD, ROOT, free_port
+from tests.conftest import PASSWORD, ROOT, Backend, free_port
 from tests.integration.helpers import start_session
 
 NGINX = "/usr/sbin/nginx"
@@ -92,19 +96,22 @@ class Proxy:
         return client, r
 
 
-@pytest.fixture
-def proxy(backend, tmp_path):
+@contextmanager
+def _nginx(directory: Path, backends: list[str], *, healthy: bool = True):
+    """nginx in front of ``backends`` (``host:port``), rendered as deploy/README.md renders it.
+
+    Ready once it proxies ``/api/health`` (``healthy``), or, for a proxy whose
+    backends never answer, once its plain-HTTP redirect (no backend's) answers."""
     if not Path(NGINX).exists():
         pytest.fail("Debian's nginx is missing: `make test` installs it (apt-get install nginx)")
-    run = tmp_path / "nginx"
+    run = directory / "nginx"
     run.mkdir()
-    cert, key = _self_signed(tmp_path)
+    cert, key = _self_signed(directory)
     port, redirect_port = free_port(), free_port()
     conf = run / "rehab.conf"
-    # As deploy/README.md renders it.
     rendered = subprocess.run(
         [sys.executable, "-m", "backend.deploy.nginx", "--runtime-dir", str(run), "--certificate", str(cert),
-         "--certificate-key", str(key), "--backend", f"127.0.0.1:{backend.http_port}", "--port", str(port),
+         "--certificate-key", str(key), *(a for b in backends for a in ("--backend", b)), "--port", str(port),
          "--redirect-port", str(redirect_port)],
         cwd=ROOT, check=True, capture_output=True, text=True,
     )
@@ -113,25 +120,34 @@ def proxy(backend, tmp_path):
     process = subprocess.Popen([NGINX, "-p", str(run), "-c", str(conf), "-e", str(error_log)],
                                stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
     p = Proxy(port=port, redirect_port=redirect_port, ssl_context=ssl.create_default_context(cafile=str(cert)), error_log=error_log)
-    deadline = time.monotonic() + 20
-    with p.client() as client:
-        while True:
-            try:
-                if client.get("/api/health").status_code == 200:
-                    break
-            except httpx.TransportError:
-                pass
-            if process.poll() is not None or time.monotonic() > deadline:
-                process.kill()
-                log = error_log.read_text() if error_log.exists() else ""
-                raise RuntimeError(f"nginx did not proxy /api/health within 20 s:\n{log}")
-            time.sleep(0.1)
-    yield p
-    process.terminate()  # SIGTERM: nginx's fast shutdown, its workers with it
     try:
-        process.wait(timeout=10)
-    except subprocess.TimeoutExpired:
-        process.kill()
+        deadline = time.monotonic() + 20
+        with p.client() as client:
+            while True:
+                try:
+                    if healthy and client.get("/api/health").status_code == 200:
+                        break
+                    if not healthy and httpx.get(f"http://127.0.0.1:{redirect_port}/", timeout=5.0).status_code == 308:
+                        break
+                except httpx.TransportError:
+                    pass
+                if process.poll() is not None or time.monotonic() > deadline:
+                    log = error_log.read_text() if error_log.exists() else ""
+                    raise RuntimeError(f"nginx was not ready within 20 s:\n{log}")
+                time.sleep(0.1)
+        yield p
+    finally:
+        process.terminate()  # SIGTERM: nginx's fast shutdown, its workers with it
+        try:
+            process.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            process.kill()
+
+
+@pytest.fixture
+def proxy(backend, tmp_path):
+    with _nginx(tmp_path, [f"127.0.0.1:{backend.http_port}"]) as p:
+        yield p
 
 
 def _assert_browser_headers(response: httpx.Response, *, csp: str = APP_CSP, https: bool = True) -> None:
@@ -195,6 +211,77 @@ def test_the_headers_and_a_secure_cookie_over_https_and_no_hsts_over_plain_http(
     assert login.status_code == 200, login.text
     attributes = _cookie_attributes(login)
     assert {"httponly", "samesite=strict"} <= attributes and "secure" not in attributes
+
+
+def _assert_proxy_error(response: httpx.Response, status: int) -> None:
+    """One of nginx's own error pages: its JSON detail and the backends' headers."""
+    assert response.status_code == status, response.text
+    assert response.headers["content-type"] == "application/json"
+    assert response.json()["detail"].endswith(f"({status})")
+    _assert_browser_headers(response)
+
+
+def test_nginxs_own_error_pages_carry_the_security_headers(tmp_path):
+    # Nothing listens on the backend's port: 502 (and a body over 1 MB, 413, before any backend).
+    dead = free_port()
+    (tmp_path / "dead").mkdir()
+    with _nginx(tmp_path / "dead", [f"127.0.0.1:{dead}"], healthy=False) as p, p.client() as client:
+        _assert_proxy_error(client.get("/api/patients"), 502)
+        _assert_proxy_error(client.get("/patients"), 502)  # the SPA's routes too
+        _assert_proxy_error(client.post("/api/patients", content=b"x" * (2 << 20)), 413)
+
+    # A backend that never accepts (its accept queue full: the kernel drops the proxy's SYN):
+    # 504 once proxy_connect_timeout (5 s) passes.
+    blackhole = socket.socket()
+    blackhole.bind(("127.0.0.1", 0))
+    blackhole.listen(0)
+    filler = socket.create_connection(blackhole.getsockname())  # the one queued connection, never accepted
+    (tmp_path / "blackhole").mkdir()
+    try:
+        with pytest.raises(OSError):
+            socket.create_connection(blackhole.getsockname(), timeout=0.5).close()
+        with _nginx(tmp_path / "blackhole", [f"127.0.0.1:{blackhole.getsockname()[1]}"], healthy=False) as p, p.client() as client:
+            _assert_proxy_error(client.get("/api/patients"), 504)
+    finally:
+        filler.close()
+        blackhole.close()
+
+
+def test_a_login_through_the_proxy_holds_on_two_backends_and_a_logout_ends_it_on_both(postgres_server, tmp_path):
+    """Two backends on one PostgreSQL behind one proxy: the login cookie is an opaque token
+    whose session lives in the shared database, so either backend takes it, and a logout on
+    one is refused by the other too once its 2 s login cache (SessionCache) expires."""
+    url = postgres_server.create_database()
+    site = f"t{uuid.uuid4().hex[:10]}"
+    a = Backend(site, database_url=url)
+    b = None
+    try:
+        b = Backend(site, database_url=url, user_ids=a.user_ids)
+        with _nginx(tmp_path, [f"127.0.0.1:{a.http_port}", f"127.0.0.1:{b.http_port}"]) as p:
+            client, _ = p.login()
+            token = client.cookies["rehab_session"]
+            served = [x.log_text().count(" backend.access INFO GET /api/patients 200") for x in (a, b)]
+            assert all(client.get("/api/patients").status_code == 200 for _ in range(10))
+            time.sleep(0.5)  # each backend writes its access line after it answered
+            now = [x.log_text().count(" backend.access INFO GET /api/patients 200") for x in (a, b)]
+            assert now[0] > served[0] and now[1] > served[1], (served, now)  # round-robin: both took the cookie
+
+            assert client.post("/api/auth/logout").status_code == 204
+            copied = p.client()  # the cookie a copy of the browser's would send
+            deadline = time.monotonic() + 2.0 + 10.0  # the cache's ttl, and a busy machine's margin
+            while True:
+                statuses = [copied.get("/api/patients", headers={"Cookie": f"rehab_session={token}"}).status_code
+                            for _ in range(6)]
+                if set(statuses) == {401} or time.monotonic() > deadline:
+                    break
+                time.sleep(0.2)
+            assert set(statuses) == {401}, statuses
+            for c in (client, copied):
+                c.close()
+    finally:
+        if b is not None:
+            b.close()
+        a.close()
 
 
 def test_a_live_sessions_websocket_upgrades_through_the_proxy(backend, device_process, proxy):
