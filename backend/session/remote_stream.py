@@ -36,7 +36,6 @@ from backend.device.service import ask_json
 from backend.session.schemas import DeviceFlags, SessionRead, SessionStats
 from backend.session.telemetry import TelemetryBuffer
 from hardware.protocol import keys
-from hardware.protocol.frames import FrameDecodeError, TelemetryFrame, decode
 
 __all__ = ["RemoteSession", "RemoteSessions", "remote_sessions", "STATUS_INTERVAL_S", "LOST_AFTER_S"]
 
@@ -176,16 +175,8 @@ class RemoteSession:
 
     # -- Zenoh -----------------------------------------------------------------
     def _on_telemetry(self, sample: zenoh.Sample) -> None:
-        try:
-            frame = decode(sample.payload.to_bytes())
-        except FrameDecodeError:
+        if not self.telemetry.extend_from_frame(sample.payload.to_bytes()):
             self.telemetry_rejects += 1
-            return
-        if not isinstance(frame, TelemetryFrame) or frame.samples.ndim != 2 \
-                or frame.samples.shape[1] != len(self.telemetry.channels):
-            self.telemetry_rejects += 1
-            return
-        self.telemetry.extend(frame.samples)
 
     def _on_event(self, sample: zenoh.Sample) -> None:
         try:

@@ -8,6 +8,7 @@ slices, not ten copies of the stream.
 from __future__ import annotations
 
 from backend.session.ring import FloatRing
+from hardware.protocol.frames import FrameDecodeError, TelemetryFrame, decode
 
 __all__ = ["TelemetryBuffer"]
 
@@ -34,3 +35,21 @@ class TelemetryBuffer(FloatRing):
     def columns(self, rows) -> dict[str, list[float]]:
         """One list per viewer channel, what the browser charts take."""
         return {name: rows[:, i].tolist() for name, i in zip(self.viewer_channels, self._viewer_index)}
+
+    def extend_from_frame(self, raw: bytes) -> bool:
+        """Append the samples of an encoded telemetry frame (a worker's Zenoh put).
+
+        Returns
+        -------
+        bool
+            False, with nothing appended, if ``raw`` is not a telemetry frame
+            with one column per channel of this buffer (the caller counts it).
+        """
+        try:
+            frame = decode(raw)
+        except FrameDecodeError:
+            return False
+        if not isinstance(frame, TelemetryFrame) or frame.samples.ndim != 2 or frame.samples.shape[1] != len(self.channels):
+            return False
+        self.extend(frame.samples)
+        return True

@@ -40,9 +40,7 @@ from hardware.protocol import keys
 from hardware.protocol.frames import (
     EstopAction,
     EstopFrame,
-    FrameDecodeError,
     TelemetryFrame,
-    decode,
     encode,
 )
 from hardware.realtime import (
@@ -309,15 +307,8 @@ class SessionProcess:
             self.fault(f"recording failed: {self.recorder.failure}")
 
     def _on_telemetry(self, sample: zenoh.Sample) -> None:
-        try:
-            frame = decode(sample.payload.to_bytes())
-        except FrameDecodeError:
+        if not self.telemetry.extend_from_frame(sample.payload.to_bytes()):
             self.telemetry_rejects += 1
-            return
-        if not isinstance(frame, TelemetryFrame):
-            self.telemetry_rejects += 1
-            return
-        self.telemetry.extend(frame.samples)
 
     def _read_status(self) -> None:
         while True:
