@@ -18,9 +18,11 @@ rates finds the highest one that *passes*: p99 under ``--p99-limit-ms``, no
 errors, and the achieved rate within 5 % of the offered one.  Each step runs
 ``--step-s`` at one rate: the rate grows by ``--growth`` while steps pass, then
 is bisected (geometric mean) between the highest pass and the lowest failure
-until they are within ``--resolution`` of each other.  A step stops early once
-more than 1 % of its requests were slow or failed (its p99 can then no longer
-pass), which keeps an overloaded step from queueing for tens of seconds.
+until they are within ``--resolution`` of each other.  A failed step is run
+again at its rate, and counts as a failure only if that one fails too (one stall
+of this shared VM would otherwise cap the search).  A step stops early once more
+than 1 % of its requests were slow or failed (its p99 can then no longer pass),
+which keeps an overloaded step from queueing for tens of seconds.
 
 Printed and written to ``bench/results/records_load.json``: per step p50, p99,
 errors, the requests each backend served, the CPU per request of the backends,
@@ -187,15 +189,18 @@ async def _load(
     }
 
 
-def _cpu_s(pid: int) -> float:
-    """User + system CPU time of a process (Linux /proc), seconds."""
+def _cpu_s(pid: int, *, reaped: bool = False) -> float:
+    """User + system CPU time of a process (Linux /proc), seconds; with ``reaped``,
+    also that of its children that ended and it waited for."""
     fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    ticks = int(fields[11]) + int(fields[12]) + (int(fields[13]) + int(fields[14]) if reaped else 0)
+    return ticks / os.sysconf("SC_CLK_TCK")
 
 
 def _tree_cpu_s(pid: int) -> float:
-    """CPU time of a process and its live descendants (a backend's workers, nginx's
-    worker, PostgreSQL's connection processes), seconds."""
+    """CPU time of a process and its descendants (a backend's workers, nginx's worker,
+    PostgreSQL's connection processes and autovacuum workers, those that ended too),
+    seconds."""
     children: dict[int, list[int]] = {}
     for entry in os.listdir("/proc"):
         if entry.isdigit():
@@ -208,7 +213,7 @@ def _tree_cpu_s(pid: int) -> float:
     while todo:
         p = todo.pop()
         try:
-            total += _cpu_s(p)
+            total += _cpu_s(p, reaped=True)  # a live child counts itself, an ended one in its parent
         except (OSError, IndexError, ValueError):
             continue  # ended meanwhile
         todo.extend(children.get(p, ()))
@@ -222,10 +227,11 @@ def _steal() -> tuple[int, int]:
 
 def _machine() -> tuple[int, int, int]:
     """(steal, all, busy) jiffies of the whole machine so far (``/proc/stat``); busy is
-    user, nice, system, irq and softirq time."""
+    user, nice and system time (processes'; not irq and softirq time, which the
+    loopback traffic of this bench itself causes and no process is charged)."""
     with open("/proc/stat") as f:
         fields = [int(x) for x in f.readline().split()[1:]]
-    return fields[7], sum(fields), fields[0] + fields[1] + fields[2] + fields[5] + fields[6]
+    return fields[7], sum(fields), fields[0] + fields[1] + fields[2]
 
 
 def _steal_percent(before: tuple[int, int], after: tuple[int, int]) -> float:
@@ -291,9 +297,10 @@ class _Nginx:
 
 
 def _start_backend(site: str, database_url: str, user_ids: dict | None):
-    """A :class:`tests.conftest.Backend` whose process is ended if its start-up fails
-    (too slow on a busy machine, say): a bench has no fixture to close it, and the
-    process would outlive the run."""
+    """A :class:`tests.conftest.Backend` whose process is ended if any of its start-up
+    fails (Backend kills it only when it does not answer; its users, patient or
+    login may fail after): a bench has no fixture to close it, and the process
+    would outlive the run."""
     from tests.conftest import Backend
 
     backend = Backend.__new__(Backend)
@@ -361,17 +368,29 @@ def _search(measure: Callable[[float], dict], *, start_rate: float, growth: floa
     fail), then bisect between the highest pass and the lowest failure until they are
     within ``resolution`` (a ratio) of each other, or ``max_steps`` were run.
 
+    A failure counts once a second step at its rate fails too: on a shared VM one
+    stall (another job, the host) fails a step at any rate, and would cap the search
+    there.  A pass is not repeated (a stall only ever makes a step fail).
+
     >>> limit = 180.0
     >>> best, steps = _search(lambda r: {"rate_per_s": r, "passed": r <= limit}, start_rate=50,
     ...                       growth=1.5, resolution=1.1, max_steps=20)
     >>> [s["rate_per_s"] for s in steps], best
-    ([50.0, 75.0, 112.0, 168.0, 252.0, 206.0, 186.0, 177.0], 177.0)
+    ([50.0, 75.0, 112.0, 168.0, 252.0, 252.0, 206.0, 206.0, 186.0, 186.0, 177.0], 177.0)
+    >>> stalled = iter([True, False, True, True, False, False])  # 75/s once stalled
+    >>> best, steps = _search(lambda r: {"rate_per_s": r, "passed": next(stalled)}, start_rate=50,
+    ...                       growth=1.5, resolution=1.1, max_steps=6)
+    >>> [(s["rate_per_s"], s["passed"]) for s in steps], best
+    ([(50.0, True), (75.0, False), (75.0, True), (112.0, True), (168.0, False), (168.0, False)], 112.0)
     """
     steps: list[dict] = []
     best = worst = None  # the highest passing rate, the lowest failing one
     rate = float(round(start_rate))
     while len(steps) < max_steps:
         step = measure(rate)
+        if not step["passed"] and len(steps) < max_steps - 1:
+            steps.append(step)
+            step = {**measure(rate), "repeat": True}  # the confirmation (or not) of that failure
         steps.append(step)
         if step["passed"]:
             best = rate if best is None else max(best, rate)
