@@ -13,6 +13,7 @@ import tempfile
 import time
 import uuid
 from pathlib import Path
+from types import SimpleNamespace
 
 import httpx
 import pytest
@@ -43,6 +44,28 @@ PASSWORD = "correct-horse-battery"
 # How long a test backend may take to answer /api/health after its start [s].
 START_TIMEOUT_S = 90.0
 USERS = {"admin": "admin", "therapist": "therapist", "therapist2": "therapist", "viewer": "viewer"}
+
+
+def therapist_and_patient_database(url: str) -> tuple[Database, SimpleNamespace]:
+    """A migrated database at ``url`` with one therapist ("ana") and one patient: ``(database, ids)``.
+
+    ``ids.user`` and ``ids.patient`` are their ids; the caller disposes of the database.
+    """
+    from datetime import date
+
+    from backend.database.core import upgrade
+    from backend.patient.models import Patient
+
+    upgrade(url)
+    database = Database(url)
+    with database.session() as s:
+        user = create_user(s, spec=UserCreate(username="ana", password=PASSWORD, role="therapist"))
+        patient = Patient(name="P", birth_date=date(1970, 1, 1), sex="female", height_m=1.7, mass_kg=65.0,
+                          anthropometrics={}, limits={})
+        s.add(patient)
+        s.commit()
+        ids = SimpleNamespace(user=user.id, patient=patient.id)
+    return database, ids
 
 
 class Backend:

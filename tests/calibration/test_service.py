@@ -5,7 +5,7 @@ from __future__ import annotations
 import asyncio
 import enum
 import json
-from datetime import date, timedelta
+from datetime import timedelta
 from types import SimpleNamespace
 
 import numpy as np
@@ -14,10 +14,8 @@ import pytest
 from backend.calibration import service
 from backend.calibration.models import CableCalibration
 from backend.calibration.service import CalibrationRunError, ask_to_relax, finish, fit_job, history, latest_fit, mark_stale
-from backend.database.core import Database, upgrade
+from tests.conftest import therapist_and_patient_database
 from backend.patient.models import Patient
-from backend.user.schemas import UserCreate
-from backend.user.service import create_user
 from backend.timeutil import utcnow
 
 FIT = {"version": 1, "coef_hip": [0.0]}  # stored as given; sessions validate it (InnateTorqueFit.from_dict)
@@ -25,16 +23,7 @@ FIT = {"version": 1, "coef_hip": [0.0]}  # stored as given; sessions validate it
 
 @pytest.fixture
 def db(tmp_path):
-    url = f"sqlite:///{tmp_path / 'rehab.db'}"
-    upgrade(url)
-    database = Database(url)
-    with database.session() as s:
-        user = create_user(s, spec=UserCreate(username="ana", password="correct-horse-battery", role="therapist"))
-        patient = Patient(name="P", birth_date=date(1970, 1, 1), sex="female", height_m=1.7, mass_kg=65.0,
-                          anthropometrics={}, limits={})
-        s.add(patient)
-        s.commit()
-        ids = SimpleNamespace(user=user.id, patient=patient.id)
+    database, ids = therapist_and_patient_database(f"sqlite:///{tmp_path / 'rehab.db'}")
     with database.session() as s:
         yield s, ids
     database.dispose()

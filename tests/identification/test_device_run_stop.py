@@ -13,22 +13,19 @@ from __future__ import annotations
 import asyncio
 import enum
 import time
-from datetime import date
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
 import backend.device.service
-from backend.database.core import Database, upgrade
+from tests.conftest import therapist_and_patient_database
 from backend.identification import device_run
 from backend.identification.device_run import COMPLETE_REASON, DeviceRunPlan, RunStop, fit_job, plan_job, supervise
 from backend.identification.jobs import ProgressRegistry
 from backend.identification.models import Identification
 from backend.identification.service import start
 from backend.patient.models import Patient
-from backend.user.schemas import UserCreate
-from backend.user.service import create_user
 
 REASON = "stopped by ana"
 
@@ -132,16 +129,7 @@ class _Pool:
 @pytest.fixture(scope="module")
 def database(tmp_path_factory):
     """One migrated database for the module (migrating takes a second or two): a therapist and a patient."""
-    url = f"sqlite:///{tmp_path_factory.mktemp('stop') / 'rehab.db'}"
-    upgrade(url)
-    database = Database(url)
-    with database.session() as s:
-        user = create_user(s, spec=UserCreate(username="ana", password="correct-horse-battery", role="therapist"))
-        patient = Patient(name="P", birth_date=date(1970, 1, 1), sex="female", height_m=1.7, mass_kg=65.0,
-                          anthropometrics={}, limits={})
-        s.add(patient)
-        s.commit()
-        ids = SimpleNamespace(user=user.id, patient=patient.id)
+    database, ids = therapist_and_patient_database(f"sqlite:///{tmp_path_factory.mktemp('stop') / 'rehab.db'}")
     yield database, ids
     database.dispose()
 
