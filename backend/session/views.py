@@ -177,20 +177,24 @@ async def stream_session(websocket: WebSocket, session_id: str) -> None:
     if user is None:
         await websocket.close(code=4401, reason="not logged in")
         return
-    base = None  # the session as its row says, for a session run elsewhere
-    with websocket.app.state.db.session() as db:
-        row = db.get(SessionRecord, session_id)
-        allowed = row is not None
-        if allowed:
+    def check() -> tuple[bool, SessionRead | None]:
+        # Off the event loop: the access check and the audit insert are database round trips.
+        with websocket.app.state.db.session() as db:
+            row = db.get(SessionRecord, session_id)
+            if row is None:
+                return False, None
             try:
                 visible_patient(db, user=user, patient_id=row.patient_id)
             except PatientNotFound:
-                allowed = False
-        if allowed and row.state in LIVE_STATES:
-            base = read_record(row)
+                return False, None
+            if row.state not in LIVE_STATES:
+                return True, None
             # Watching is seeing the patient's data: audited like a review, once per stream.
             record(db, action="session.watch", actor=user, target_type="session", target_id=session_id,
                    patient_id=row.patient_id, ip=client_ip(websocket))
+            return True, read_record(row)  # the session as its row says, for a session run elsewhere
+
+    allowed, base = await run_in_threadpool(check)
     manager: SessionManager = websocket.app.state.sessions
     session = manager.live(session_id=session_id) if allowed else None
     if session is not None:
