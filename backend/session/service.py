@@ -18,6 +18,7 @@ from datetime import datetime
 from pathlib import Path
 
 import zenoh
+from pydantic import TypeAdapter, ValidationError
 from sqlalchemy import select
 
 from backend.database.core import Database
@@ -34,6 +35,7 @@ from backend.session.cable_law import cable_law_spec
 from backend.session.schemas import (
     CableSettings,
     DeviceFlags,
+    GainsChange,
     KneeAssistChange,
     PneumaticGains,
     RecordingInfo,
@@ -49,11 +51,20 @@ from hardware.protocol import keys
 
 __all__ = [
     "SessionError", "Session", "SessionManager", "effective_limits", "visible_session_record", "mark_orphaned_sessions",
+    "read_with_status",
 ]
 
 log = logging.getLogger(__name__)
 
 WORKER_START_TIMEOUT_S = 15.0
+#: A gain change sent to another backend's session: its worker waits up to 35 s for its
+#: web process's check (backend.session.worker.GAINS_CHECK_TIMEOUT_S), which answers first.
+REMOTE_GAINS_TIMEOUT_S = 40.0
+#: Whether any worker runs the session at all: a status answers at once.
+REMOTE_STATUS_TIMEOUT_S = 2.0
+#: The statuses a refused remote gain change may answer with (others read as 409).
+_REMOTE_REFUSALS = (404, 409, 422, 503)
+_GAINS_CHANGE = TypeAdapter(GainsChange)
 #: The kind whose patients are calibrated by a manoeuvre of their own (seed 001's tau_m fit).
 CALIBRATED_KIND = "cable"
 
@@ -184,6 +195,32 @@ def read_record(record: SessionRecord, period_s: float | None = None) -> Session
         device_flags=DeviceFlags(safe_state=True, estop_latched=record.state == "estopped", watchdog_tripped=True),
         recording=RecordingInfo(available=bool(path and path.is_file()), duration_s=record.recording_duration_s),
     )
+
+
+def read_with_status(record: SessionRecord, status: dict) -> SessionRead:
+    """A session another backend runs: its row, with its worker's ``control`` answer over it.
+
+    Parameters
+    ----------
+    record : SessionRecord
+        The shared row (patient, device, mode, settings, start).
+    status : dict
+        The worker's answer (:func:`backend.session.worker._status_reply`):
+        state, stop reason, period, counters and the device's flags.
+    """
+    read = read_record(record, period_s=status.get("period_s"))
+    flags = status.get("device_flags") or {}
+    return read.model_copy(update={
+        "state": status.get("state", read.state),
+        "stop_reason": status.get("stop_reason", read.stop_reason),
+        "realtime": bool(status.get("realtime", read.realtime)),
+        "stats": _stats(status.get("stats") or {}),
+        "device_flags": DeviceFlags(
+            safe_state=bool(flags.get("safe_state", True)),
+            estop_latched=bool(flags.get("estop_latched", False)),
+            watchdog_tripped=bool(flags.get("watchdog_tripped", False)),
+        ),
+    })
 
 
 def _stored_fields(kind: str, column: dict | None) -> dict:
@@ -433,7 +470,7 @@ class SessionManager:
             },
         )
         runner = SessionProcess(spec=worker, zenoh_session=self._zenoh, pool=self._workers, recorders=self._recorders,
-                                on_finish=self._on_finish)
+                                on_finish=self._on_finish, on_gains_request=self._answer_remote_gains)
         session = Session(
             session_id, spec, runner, period_s, therapist_id, recording_path, device_kind=kind, simulated=simulated,
             stability_leg=settings.get("stability_leg"), calibration_id=settings.get("calibration_id"),
@@ -578,6 +615,85 @@ class SessionManager:
                 row.gains = {**row.gains, **column} if isinstance(row.gains, dict) else column
                 db.commit()
         return session
+
+    def _answer_remote_gains(self, runner: SessionProcess, request_id: int, gains: dict) -> None:
+        """A gain change that another backend of the mesh sent to this session's worker.
+
+        Checked here, by :meth:`change_gains` as a change asked on this
+        backend: the same stability region (the leg and planned stroke the
+        session started with, this backend's rig profile), the same row update,
+        and only checked gains go down to the law. Here and not in the worker,
+        whose GIL the loop needs, nor at the asking backend, which has neither
+        the leg the session was checked against (in the start's settings, not
+        in the row), nor the knee's design model (the start's law), nor this
+        backend's stability settings. The asking backend audits the change,
+        since it knows the user. The answer goes back to the worker, which
+        answers the query.
+        """
+        session_id = runner.spec.session_id
+        try:
+            session = self.change_gains(session_id=session_id, gains=_GAINS_CHANGE.validate_python(gains))
+            kind = KINDS[session.device_kind]
+            answer = {"ok": True, kind.settings_field: getattr(session.spec, kind.settings_field).model_dump(mode="json")}
+            log.info("session %s: gains changed from another backend of the mesh", session_id)
+        except ValidationError as exc:  # validated by the asking backend already, unless it runs other code
+            answer = {"ok": False, "status": 422, "error": "; ".join(e["msg"] for e in exc.errors())[:500]}
+        except SessionError as exc:
+            answer = {"ok": False, "status": exc.status, "error": exc.message, "nearest": getattr(exc, "nearest", None)}
+        except Exception as exc:  # the row could not be written, say: the asking backend must hear it
+            log.exception("session %s: a gain change from another backend failed", session_id)
+            answer = {"ok": False, "status": 503,
+                      "error": f"the gain change failed on the backend running the session ({type(exc).__name__})"}
+        runner.answer_gains(request_id, answer)
+
+    def change_gains_remote(self, *, session_id: str, gains: dict, timeout_s: float = REMOTE_GAINS_TIMEOUT_S) -> dict:
+        """Change the gains of a session that another backend of the mesh runs.
+
+        Sent as ``{"type": "gains", "gains": ...}`` to the session worker's
+        ``control`` queryable; the backend running the session checks them
+        exactly as a change asked there (:meth:`_answer_remote_gains`). The
+        caller has checked that its user may, and audits the change.
+
+        Parameters
+        ----------
+        session_id : str
+            The session (its row says it is live, run elsewhere).
+        gains : dict
+            The change as the API took it (``GainsChange`` dumped without its
+            unset fields: a knee change may name one setting).
+        timeout_s : float
+            How long to wait for the answer (the knee's check may wait for a compute pool).
+
+        Returns
+        -------
+        dict
+            The worker's answer: its status and the settings the session now runs.
+
+        Raises
+        ------
+        SessionError
+            503 if no worker answers (a status, within 2 s) or the gain change is
+            not answered within ``timeout_s``; the refusal's own
+            status otherwise (409 not running, 422 outside the region, with
+            ``nearest`` when the kind names the nearest setting inside).
+        """
+        key = keys.session_key_any_site(session_id, "control")
+        # A status first: a row left live by a backend that died has no worker, and the
+        # user hears it in 2 s, not after the time a knee's check may take.
+        if ask_json(self._zenoh, key, {"type": "status"}, timeout_s=min(REMOTE_STATUS_TIMEOUT_S, timeout_s)) is None:
+            raise SessionError(503, f"no backend of the mesh runs session {session_id} "
+                                    f"(no answer within {min(REMOTE_STATUS_TIMEOUT_S, timeout_s):.0f} s)")
+        answer = ask_json(self._zenoh, key, {"type": "gains", "gains": gains}, timeout_s=timeout_s)
+        if answer is None:
+            raise SessionError(503, f"the backend running session {session_id} did not answer the gain change "
+                                    f"within {timeout_s:.0f} s")
+        if not answer.get("ok"):
+            status = answer.get("status")
+            refused = SessionError(status if status in _REMOTE_REFUSALS else 409, str(answer.get("error")))
+            if answer.get("nearest") is not None:  # what the views answer beside a 422 (nearest_feasible)
+                refused.nearest = answer["nearest"]
+            raise refused
+        return answer
 
     def stop(self, *, session_id: str, estop: bool = False) -> Session:
         """Stop (or e-stop) a live session and wait for its loop to end."""

@@ -24,7 +24,7 @@ from backend.patient.service import PatientNotFound, visible_patient
 from backend.session.models import SessionRecord
 from backend.session.remote_stream import RemoteSession, remote_sessions
 from backend.session.schemas import GainsChange, SessionCreate, SessionRead
-from backend.session.service import SessionError, SessionManager, read_record, visible_session_record
+from backend.session.service import SessionError, SessionManager, read_record, read_with_status, visible_session_record
 from backend.user.models import ROLES, User
 
 router = APIRouter(prefix="/api/sessions", tags=["sessions"])
@@ -121,10 +121,25 @@ async def change_gains(
     (refused outside eq. 36's feasible set of a band). A refusal whose kind
     knows the nearest feasible setting answers it beside the 422's detail, as
     ``nearest_feasible``.
+
+    A session that another backend of the mesh runs (its row says live) gets
+    the change through its worker's ``control`` queryable, and the backend
+    running it checks it as it would its own
+    (:meth:`~backend.session.service.SessionManager.change_gains_remote`): the
+    same refusals, 503 if no backend answers. This backend audits it.
     """
     row = _visible_record(db, user, session_id, treat=True)
+    manager = _manager(request)
     try:
-        session = await run_in_threadpool(_manager(request).change_gains, session_id=session_id, gains=gains)
+        if manager.live(session_id=session_id) is not None:
+            read = (await run_in_threadpool(manager.change_gains, session_id=session_id, gains=gains)).read()
+        elif row.state in LIVE_STATES:  # run by another backend of the mesh: checked there
+            answer = await run_in_threadpool(manager.change_gains_remote, session_id=session_id,
+                                             gains=gains.model_dump(exclude_none=True))
+            await run_in_threadpool(db.refresh, row)  # the running backend wrote the new gains before it answered
+            read = read_with_status(row, answer)
+        else:
+            raise SessionError(409, f"session is {row.state}, not running")
     except SessionError as exc:
         nearest = getattr(exc, "nearest", None)
         if exc.status == 422 and nearest is not None:
@@ -132,7 +147,7 @@ async def change_gains(
             return JSONResponse(body, status_code=422)
         raise HTTPException(exc.status, exc.message) from exc
     record(db, action="session.gains.update", actor=user, target_type="session", target_id=session_id, patient_id=row.patient_id, ip=client_ip(request))
-    return session.read()
+    return read
 
 
 @router.post("/{session_id}/stop", response_model=SessionRead, responses={404: {}})

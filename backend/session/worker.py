@@ -8,12 +8,14 @@ Zenoh session, a warm one that has opened Zenoh before the session and runs
 session after session (:mod:`backend.session.worker_pool`), and talks to the
 web process through
 
-* a pipe: ``stop`` / ``estop`` requests in, status dictionaries out (the pipe
-  closing means the other side died: the worker stops, the device's watchdog
-  does the rest);
+* a pipe: ``stop`` / ``estop`` / ``gains`` requests in, status dictionaries
+  out (the pipe closing means the other side died: the worker stops, the
+  device's watchdog does the rest);
 * Zenoh: telemetry batches on ``rehab/<site>/sessions/<id>/telemetry``, which
   the web process and any remote monitor subscribe to, and events on
-  ``.../events``.
+  ``.../events``; the session's ``control`` queryable, through which any
+  backend of the mesh stops, e-stops or changes the gains of the session
+  (:func:`_on_control`).
 
 The recording is a third process (:mod:`backend.recording.process`) that
 subscribes to the same Zenoh keys: writing MCAP holds the GIL for up to a
@@ -25,6 +27,8 @@ from __future__ import annotations
 import gc
 import json
 import logging
+import math
+import queue
 import threading
 import time
 from dataclasses import dataclass
@@ -56,12 +60,18 @@ from hardware.realtime import (
 )
 from hardware.zenoh_config import make_config
 
-__all__ = ["WorkerSpec", "SessionProcess"]
+__all__ = ["WorkerSpec", "SessionProcess", "parse_control_request"]
 
 log = logging.getLogger(__name__)
 
 PUBLISH_INTERVAL_S = 0.04
 STATUS_INTERVAL_S = 0.25
+#: How long a gain change asked over Zenoh waits for the web process's check: the knee's
+#: eq. 36 check may wait up to 30 s for the compute pool (kinds.knee_exo.DESIGN_TIMEOUT_S).
+GAINS_CHECK_TIMEOUT_S = 35.0
+#: A live change names a few settings (the rig's three gains, the knee's two); more is no request of ours.
+MAX_GAIN_NAMES = 8
+CONTROL_TYPES = ("stop", "estop", "status", "gains")
 
 
 @dataclass(frozen=True)
@@ -143,9 +153,14 @@ def _run_session(spec: WorkerSpec, session: zenoh.Session, conn: Connection, thr
         events_key=keys.session_key(spec.site, spec.session_id, "events"),
     )
     telemetry_pub = session.declare_publisher(keys.session_key(spec.site, spec.session_id, "telemetry"))
-    # Any backend of the mesh may stop or e-stop this session (its user checked there).
+    # Gain changes asked over Zenoh, (query, gains): this loop hands them to the web process to check.
+    gain_queries: queue.SimpleQueue = queue.SimpleQueue()
+    # Any backend of the mesh may stop, e-stop or change the gains of this session (its user checked there).
     control = session.declare_queryable(keys.session_key(spec.site, spec.session_id, "control"),
-                                        lambda query: _on_control(query, runner, spec))
+                                        lambda query: _on_control(query, runner, spec, gain_queries))
+    # Sent to the web process, not answered yet: request id -> (query, deadline on time.monotonic()).
+    gains_asked: dict[int, tuple[zenoh.Query, float]] = {}
+    gains_request_id = 0
     gc.collect()
     gc.freeze()  # what exists now lives as long as the session: keep it out of GC passes
     promote_zenoh_threads(started_since=threads_before)  # they carry the state and command frames
@@ -169,6 +184,10 @@ def _run_session(spec: WorkerSpec, session: zenoh.Session, conn: Connection, thr
                     pass  # for an earlier session of this worker
                 elif kind == "gains":
                     runner.change_gains(dict(request["gains"]))
+                elif kind == "gains_answer":  # after the "gains" it let through, if it did: the law has them
+                    asked = gains_asked.pop(request.get("request_id"), None)
+                    if asked is not None:
+                        _reply(asked[0], spec, {**_status_reply(runner, spec), **request["answer"]})
                 elif kind == "estop":
                     runner.estop(request.get("reason", "e-stop pressed"))
                 elif kind == "stop":
@@ -181,6 +200,23 @@ def _run_session(spec: WorkerSpec, session: zenoh.Session, conn: Connection, thr
                 seq += 1
                 telemetry_pub.put(encode(TelemetryFrame(seq, time.time_ns(), rows)))
             now = time.monotonic()
+            # One at a time: two checked at once could reach the law and the row in different orders.
+            query, gains = _next_gain_query(gain_queries) if outcome != "backend gone" and not finished and not gains_asked \
+                else (None, None)
+            if query is not None:
+                # Checked by the web process exactly as a change asked there (SessionManager.change_gains).
+                gains_request_id += 1
+                gains_asked[gains_request_id] = (query, now + GAINS_CHECK_TIMEOUT_S)
+                try:
+                    conn.send({"type": "gains_request", "session_id": spec.session_id,
+                               "request_id": gains_request_id, "gains": gains})
+                except (BrokenPipeError, OSError):
+                    runner.request_stop("backend process gone", release=False)
+                    outcome = "backend gone"
+            for request_id in [i for i, (_, deadline) in gains_asked.items() if now > deadline]:
+                _reply(gains_asked.pop(request_id)[0], spec, {
+                    "ok": False, "status": 503, "error": "the backend running the session did not check the gains in time "
+                                                         "(it may still take them: read the session's gains again)"})
             if outcome != "backend gone" and (finished or runner.state != last_state or now - last_status >= STATUS_INTERVAL_S):
                 last_state, last_status = runner.state, now
                 try:
@@ -195,38 +231,135 @@ def _run_session(spec: WorkerSpec, session: zenoh.Session, conn: Connection, thr
         runner.join(timeout=2.0)
         telemetry_pub.undeclare()
         control.undeclare()
+        # Gain changes not taken before the end: refused as on a session that is not running.
+        unanswered = [query for query, _ in gains_asked.values()]
+        while True:
+            try:
+                unanswered.append(gain_queries.get_nowait()[0])
+            except queue.Empty:
+                break
+        for query in unanswered:
+            _reply(query, spec, {"ok": False, "status": 409, "error": f"session is {runner.state.value}, not running"})
         gc.unfreeze()  # this session's objects may be collected again
     return outcome
 
 
-def _on_control(query: zenoh.Query, runner: SessionRunner, spec: WorkerSpec) -> None:
-    """The session's ``control`` queryable: ``{"type": "stop" | "estop" | "status", "reason": ...}``.
+def _next_gain_query(gain_queries: queue.SimpleQueue) -> tuple[zenoh.Query | None, dict | None]:
+    try:
+        return gain_queries.get_nowait()
+    except queue.Empty:
+        return None, None
 
-    The backend that asks has checked its user may (the records are shared);
-    the answer is the session's status after the request was taken, with its
-    site, device, period and telemetry channels (what a remote stream draws). Gain
-    changes are not taken here: their stability check needs the law's kind
-    context, which the hosting backend has (see docs/ARCHITECTURE.md).
+
+def parse_control_request(payload: bytes | None) -> dict:
+    """A ``control`` query's payload as a request: its ``type`` and, for a stop or an e-stop, ``reason``.
+
+    A ``gains`` request keeps only its ``gains``: a small dictionary of names
+    to finite numbers. Whether they are gains the session may take (the
+    kind's schema, its stability region) is the web process's check, not this.
+
+    Parameters
+    ----------
+    payload : bytes or None
+        The query's JSON; none asks for the status.
+
+    Returns
+    -------
+    dict
+        ``{"type": "stop" | "estop" | "status", "reason": str}`` or
+        ``{"type": "gains", "gains": {name: float}}``.
+
+    Raises
+    ------
+    ValueError
+        Not a JSON object, an unknown type, or gains that are not a few named numbers.
+
+    Examples
+    --------
+    >>> parse_control_request(b'{"type": "gains", "gains": {"K_ad_N_per_m": 8000}}')
+    {'type': 'gains', 'gains': {'K_ad_N_per_m': 8000.0}}
+    >>> parse_control_request(None)
+    {'type': 'status', 'reason': ''}
+    """
+    request = json.loads(payload) if payload else {}
+    if not isinstance(request, dict):
+        raise ValueError("a control request is a JSON object")
+    kind = request.get("type", "status")
+    if kind not in CONTROL_TYPES:
+        raise ValueError(f"unknown request {kind!r}")
+    if kind != "gains":
+        return {"type": kind, "reason": str(request.get("reason", ""))[:200]}
+    gains = request.get("gains")
+    if not isinstance(gains, dict) or not 0 < len(gains) <= MAX_GAIN_NAMES:
+        raise ValueError(f"gains must be an object of 1 to {MAX_GAIN_NAMES} named numbers")
+    checked = {}
+    for name, value in gains.items():
+        # bool is an int to Python, and no gain of ours.
+        if len(name) > 40 or isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise ValueError(f"gain {name[:40]!r} is not a finite number")
+        checked[name] = float(value)
+    return {"type": "gains", "gains": checked}
+
+
+def _status_reply(runner: SessionRunner, spec: WorkerSpec) -> dict:
+    """The session's status with what a backend that does not run it needs to stream it
+    (its site, device, period and channels: backend.session.remote_stream)."""
+    return {"ok": True, "site": spec.site, "device_id": spec.device_id, "period_s": spec.period_s,
+            "channels": list(spec.law.channels), "viewer_channels": list(spec.law.viewer_channels),
+            **runner.status()}
+
+
+def _reply(query: zenoh.Query, spec: WorkerSpec, answer: dict) -> None:
+    """Answer a ``control`` query, then finalise it (a gain change's is answered after its callback returned)."""
+    try:
+        payload = json.dumps(answer, default=float)  # numpy scalars of a refusal's nearest setting
+    except (TypeError, ValueError) as exc:
+        payload = json.dumps({"ok": False, "status": 503, "error": f"unreadable answer ({exc})"})
+    try:
+        # On the session's own key, not the query's (rehab/*/sessions/<id>/control from a backend
+        # that does not know the site): a router's ACL checks a reply by its key, per site.
+        query.reply(keys.session_key(spec.site, spec.session_id, "control"), payload.encode())
+    except Exception as exc:  # the asking backend gave up, or the session closed: nobody to tell
+        log.debug("control reply not sent: %s", exc)
+    finally:
+        query.drop()
+
+
+def _on_control(query: zenoh.Query, runner: SessionRunner, spec: WorkerSpec,
+                gain_queries: queue.SimpleQueue) -> None:
+    """The session's ``control`` queryable (:func:`parse_control_request`): stop, e-stop, status or gains.
+
+    The backend that asks has checked its user may (the records are shared).
+    A stop, an e-stop or a status is answered here at once with the session's
+    status after the request was taken (:func:`_status_reply`).
+
+    A gain change is not checked here but by the web process that runs the
+    session, with the very code of a change asked there
+    (``SessionManager.change_gains``): the check needs the kind's context (the
+    rig's stability profile, the simulator switch, the compute pool for the
+    knee's eq. 36), and the rig's robust-region check holds the GIL for 1-15 ms,
+    which the 1 kHz loop of this process cannot spare. So the query waits in
+    ``gain_queries``; the session's loop sends it up the pipe (one at a time:
+    the law and the row take changes in one order), and answers it
+    when the web process has answered: with the status and the settings taken
+    (sent down the pipe first, so the law has them), or with the refusal's
+    HTTP status and message (422 outside the region, 409 not running). Gains
+    outside the region never reach the law.
     """
     try:
-        request = json.loads(query.payload.to_bytes()) if query.payload is not None else {}
-        kind = request.get("type", "status")
-        reason = str(request.get("reason", ""))[:200]
+        request = parse_control_request(query.payload.to_bytes() if query.payload is not None else None)
+        kind, reason = request["type"], request.get("reason", "")
+        if kind == "gains":
+            gain_queries.put((query, request["gains"]))
+            return  # answered by the session's loop (_run_session)
         if kind == "stop":
             runner.request_stop(reason or "stopped from another backend")
         elif kind == "estop":
             runner.estop(reason or "e-stop from another backend")
-        elif kind != "status":
-            raise ValueError(f"unknown request {kind!r}")
-        # What a backend that does not run the session needs to stream it (backend.session.remote_stream).
-        reply = {"ok": True, "site": spec.site, "device_id": spec.device_id, "period_s": spec.period_s,
-                 "channels": list(spec.law.channels), "viewer_channels": list(spec.law.viewer_channels),
-                 **runner.status()}
+        reply = _status_reply(runner, spec)
     except (ValueError, TypeError, AttributeError) as exc:
         reply = {"ok": False, "error": str(exc)}
-    # On the session's own key, not the query's (rehab/*/sessions/<id>/control from a backend
-    # that does not know the site): a router's ACL checks a reply by its key, per site.
-    query.reply(keys.session_key(spec.site, spec.session_id, "control"), json.dumps(reply).encode())
+    _reply(query, spec, reply)
 
 
 class SessionProcess:
@@ -237,8 +370,12 @@ class SessionProcess:
     from the status messages and telemetry the worker sends.
     """
 
-    def __init__(self, *, spec: WorkerSpec, zenoh_session: zenoh.Session, pool, recorders=None, on_finish=None):
+    def __init__(self, *, spec: WorkerSpec, zenoh_session: zenoh.Session, pool, recorders=None, on_finish=None,
+                 on_gains_request=None):
         self.spec = spec
+        # on_gains_request(process, request_id, gains): a gain change another backend asked the
+        # worker for; it checks them and calls answer_gains (SessionManager; None: refused).
+        self.on_gains_request = on_gains_request
         self.pool = pool  # backend.session.worker_pool.WorkerPool: where the worker comes from and goes back
         self.recorders = recorders  # backend.recording.process.RecorderPool, or None: a recorder of its own
         self.period_s = spec.period_s
@@ -316,7 +453,12 @@ class SessionProcess:
                 status = self._conn.recv()
             except (EOFError, OSError):
                 break
-            if status.get("type") != "status" or status.get("session_id") != self.spec.session_id:
+            if status.get("session_id") != self.spec.session_id:
+                continue
+            if status.get("type") == "gains_request":
+                self._gains_requested(status["request_id"], status["gains"])
+                continue
+            if status.get("type") != "status":
                 continue
             self.status = status
             self.state = SessionState(status["state"])
@@ -350,6 +492,27 @@ class SessionProcess:
         if self.on_finish is not None:
             self.on_finish(self)
         self._finished.set()
+
+    def _gains_requested(self, request_id: int, gains: dict) -> None:
+        if self.on_gains_request is None:
+            self.answer_gains(request_id, {"ok": False, "status": 409,
+                                           "error": "this session takes no gain change from another backend"})
+            return
+        # In a thread of its own: the check may wait for the compute pool, the statuses may not.
+        threading.Thread(target=self.on_gains_request, args=(self, request_id, gains), name="session-gains",
+                         daemon=True).start()
+
+    def answer_gains(self, request_id: int, answer: dict) -> None:
+        """Answer a gain change the worker was asked for over Zenoh (after :meth:`change_gains`, if taken).
+
+        Parameters
+        ----------
+        request_id : int
+            The worker's id of the request.
+        answer : dict
+            JSON-ready: ``{"ok": True, ...}`` or ``{"ok": False, "status": int, "error": str, ...}``.
+        """
+        self._send({"type": "gains_answer", "request_id": request_id, "answer": answer})
 
     def _wait_idle(self, timeout_s: float = 5.0) -> bool:
         """After the last status: wait for the worker's ``idle`` (cleaned up, ready for another session)."""

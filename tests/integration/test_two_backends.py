@@ -3,6 +3,9 @@
 * the device arbitrates: two backends racing to start a session on it get one 201 and one 409;
 * a backend stops or e-stops a session that the other one runs (its worker's ``control``
   queryable), and the device latches;
+* a therapist on one backend changes the gains of a session the other one runs: the running
+  backend checks them as its own (the same region, the same refusal) and the law takes only
+  those it let through;
 * a viewer on one backend watches live a session the other one runs (its telemetry and
   status relayed over Zenoh, backend.session.remote_stream), until it ends;
 * a backend that starts while the other runs a session leaves that session alone (its
@@ -125,6 +128,54 @@ def test_a_stop_through_the_other_backend_ends_the_session_and_an_unknown_one_is
     assert r.status_code == 200, r.text
     assert r.json()["state"] == "stopped", r.json()
     assert b.client.post("/api/sessions/00000000-0000-0000-0000-000000000000/stop").status_code == 404
+
+
+def test_gains_changed_through_the_other_backend_are_checked_by_the_running_one(two_backends, rig):
+    a, b = two_backends
+    session = start_session(a, K_ad=15000.0, C_ad=15.0)
+    url = f"/api/sessions/{session['id']}/gains"
+    inside = {"K_ad_N_per_m": 8000.0, "C_ad_N_s_per_m": 20.0, "M_ad_kg": 0.0}
+    sent = time.monotonic()
+    r = b.client.patch(url, json=inside)
+    assert r.status_code == 200, r.text
+    print(f"gain change through the other backend: answered in {(time.monotonic() - sent) * 1e3:.0f} ms")
+    assert r.json()["state"] == "running" and r.json()["gains"] == inside, r.json()
+    assert r.json()["stats"]["frames"] > 0  # the running worker's status, not only the row
+    live_on_a = a.client.get(f"/api/sessions/{session['id']}").json()  # a's live session
+    row_on_b = b.client.get(f"/api/sessions/{session['id']}").json()  # b reads the shared row
+    assert live_on_a["gains"] == inside and row_on_b["gains"] == inside, (live_on_a, row_on_b)
+
+    # Outside the robust region: refused with the running backend's own message, nothing changes.
+    outside = {"K_ad_N_per_m": 100.0, "C_ad_N_s_per_m": 15.0, "M_ad_kg": 0.0}
+    r = b.client.patch(url, json=outside)
+    assert r.status_code == 422, r.text
+    refused = r.json()["detail"][0]["msg"]
+    assert "Nearest stable gains" in refused, refused
+    local = a.client.patch(url, json=outside)
+    assert local.status_code == 422 and local.json()["detail"][0]["msg"] == refused, local.text
+    for backend in (a, b):
+        read = backend.client.get(f"/api/sessions/{session['id']}").json()
+        assert read["state"] == "running" and read["gains"] == inside, read
+
+    # Audited once, where the therapist asked (the refusals are not changes).
+    admin = b.login("admin")
+    entries = admin.get("/api/audit", params={"action": "session.gains.update"}).json()["entries"]
+    assert [e["target_id"] for e in entries].count(session["id"]) == 1, entries
+    assert b.client.patch("/api/sessions/00000000-0000-0000-0000-000000000000/gains", json=inside).status_code == 404
+
+    r = a.client.post(f"/api/sessions/{session['id']}/stop")
+    assert r.status_code == 200, r.text
+    r = b.client.patch(url, json=inside)
+    assert r.status_code == 409 and "not running" in r.json()["detail"], r.text
+    # The law took the change let through, and only that one (the recording's events, on a).
+    deadline = time.monotonic() + 20.0
+    while True:
+        r = a.client.get(f"/api/sessions/{session['id']}/recording/events")
+        changes = [e for e in r.json() if e["kind"] == "gain_change"] if r.status_code == 200 else []
+        if changes or time.monotonic() > deadline:
+            break
+        time.sleep(0.2)
+    assert len(changes) == 1 and changes[0]["detail"]["K_ad_N_per_m"] == 8000.0, (r.status_code, changes)
 
 
 WATCH_S = 4.0
