@@ -74,8 +74,12 @@ log = logging.getLogger(__name__)
 #: Events a node keeps in its status (the newest).
 EVENTS_KEPT = 1000
 
-#: Length of the EMG blocks a node publishes [s].
-EMG_BLOCK_S = 0.02
+#: Length of the EMG blocks a node publishes [s]. The cost of a block is mostly per
+#: call, not per sample (the knee simulator's generator: about 1 ms for 20 samples,
+#: 0.8 ms for 40, on a loaded 2-core VM), and so are the recorder's and the web relay's;
+#: 40 ms is also how often a viewer gets telemetry (backend.session.views.SEND_INTERVAL_S).
+#: Nothing closes a loop on EMG, so the longer block costs no control.
+EMG_BLOCK_S = 0.04
 #: Length of the DAQ sample blocks a node publishes on ``samples`` [s] (the
 #: pneumatic rig's 16 ms period: one block of 16 samples a period).
 SAMPLES_BLOCK_S = 0.02
