@@ -12,8 +12,10 @@ at normal priority. It prints, per device kind and overall:
   the worst session's and the median session's;
 * deadlines that running sessions missed while another session was starting
   (target 0), and the longest gap between two commands seen by any device;
-* the running sessions' misses per session-minute inside start windows against
-  outside them: a start that costs deadlines shows as a higher rate inside;
+* the running sessions' misses per session-minute inside start windows and
+  inside stop windows against outside them: a start (or a stop) that costs
+  deadlines shows as a higher rate inside; and how many of the misses were
+  state frames that came but too late for the worker (stale) rather than lost;
 * the machine's CPU steal over the run (from ``/proc/stat``), beside the figures.
 
     python -m bench.clinic_soak [--duration-s 600] [--per-kind 2] [--viewers 2] [--rotate-s 15] [--hogs 2]
@@ -127,13 +129,27 @@ def _device_statuses(endpoint: str, site: str, device_ids: list[str]) -> dict[st
     return out
 
 
-def _missed(client: httpx.Client, session_ids: list[str]) -> dict[str, int]:
+#: A worker reports its counters every 0.25 s (backend.session.worker.STATUS_INTERVAL_S): a
+#: window's "after" is read this long after its action, so that misses of the action's last
+#: moments are not counted in the next window (the window's exposure includes the wait).
+STATUS_CATCH_UP_S = 0.3
+
+
+def _missed(client: httpx.Client, session_ids: list[str]) -> dict[str, tuple[int, int]]:
+    """Per running session: (missed deadlines, of which state frames that arrived stale)."""
     out = {}
     for sid in session_ids:
         r = client.get(f"/api/sessions/{sid}")
         if r.status_code == 200 and r.json()["state"] == "running":
-            out[sid] = r.json()["stats"]["missed_deadlines"]
+            stats = r.json()["stats"]
+            out[sid] = (stats["missed_deadlines"], int((stats.get("rejected") or {}).get("stale", 0)))
     return out
+
+
+def _window_misses(before: dict, after: dict) -> dict[str, list[int]]:
+    """Misses between two :func:`_missed` reads, per session that missed any: [missed, stale]."""
+    return {sid: [after[sid][0] - before[sid][0], after[sid][1] - before[sid][1]]
+            for sid in before if sid in after and after[sid][0] > before[sid][0]}
 
 
 def run(*, duration_s: float, per_kind: int, viewers: int, rotate_s: float, hogs: int, logs: Path | None = None,
@@ -172,6 +188,9 @@ def run(*, duration_s: float, per_kind: int, viewers: int, rotate_s: float, hogs
     start_exposure_s = 0.0
     start_durations_s: list[float] = []  # POST /api/sessions, request to answer
     start_misses_by: list[dict] = []
+    stop_misses = 0
+    stop_exposure_s = 0.0
+    stop_misses_by: list[dict] = []
     refused: list[str] = []
     try:
         deadline = time.monotonic() + 60
@@ -202,6 +221,23 @@ def run(*, duration_s: float, per_kind: int, viewers: int, rotate_s: float, hogs
         viewer_pool = _Viewers(f"ws://127.0.0.1:{http_port}", cookie)
         t0 = time.monotonic()
 
+        def stop(session: dict) -> None:
+            # A stop's window, as a start's (below): the running sessions' misses while one ends.
+            nonlocal stop_misses, stop_exposure_s
+            running = [s["id"] for s in sessions if s.get("live") and s is not session]
+            before = _missed(client, running)
+            window_start = time.monotonic()
+            client.post(f"/api/sessions/{session['id']}/stop")
+            session["live"] = False
+            time.sleep(STATUS_CATCH_UP_S)
+            after = _missed(client, running)
+            stop_exposure_s += (time.monotonic() - window_start) * len(running)
+            missed = _window_misses(before, after)
+            if missed:
+                stop_misses += sum(m for m, _ in missed.values())
+                stop_misses_by.append({"stopping": session["device_id"], "t_s": round(time.monotonic() - t0, 1),
+                                       "missed_stale": missed})
+
         def start(kind: str, device_id: str) -> None:
             nonlocal start_misses, start_exposure_s
             running = [s["id"] for s in sessions if s.get("live")]
@@ -209,14 +245,16 @@ def run(*, duration_s: float, per_kind: int, viewers: int, rotate_s: float, hogs
             window_start = time.monotonic()
             r = client.post("/api/sessions", json=session_body(kind, device_id, patient_id))
             start_durations_s.append(time.monotonic() - window_start)
+            time.sleep(STATUS_CATCH_UP_S)
             after = _missed(client, running)
             # Session-seconds of running sessions inside this start's window: the misses in
-            # them are set against the same sessions' rate outside any start.
+            # them are set against the same sessions' rate outside any start or stop.
             start_exposure_s += (time.monotonic() - window_start) * len(running)
-            missed = {sid: after[sid] - before[sid] for sid in before if sid in after and after[sid] > before[sid]}
+            missed = _window_misses(before, after)
             if missed:
-                start_misses += sum(missed.values())
-                start_misses_by.append({"starting": device_id, "t_s": round(time.monotonic() - t0, 1), "missed": missed})
+                start_misses += sum(m for m, _ in missed.values())
+                start_misses_by.append({"starting": device_id, "t_s": round(time.monotonic() - t0, 1),
+                                        "missed_stale": missed})
             if r.status_code != 201:
                 refused.append(f"{device_id}: {r.status_code} {r.text[:200]}")
                 log(f"{time.monotonic() - t0:7.1f} s  start on {device_id} refused: {r.status_code} {r.text[:200]}")
@@ -241,8 +279,7 @@ def run(*, duration_s: float, per_kind: int, viewers: int, rotate_s: float, hogs
             live = [s for s in sessions if s.get("live")]
             if live:
                 oldest = live[0]  # sessions are kept in the order they started
-                client.post(f"/api/sessions/{oldest['id']}/stop")
-                oldest["live"] = False
+                stop(oldest)
                 start(oldest["kind"], oldest["device_id"])
             next_rotation += rotate_s
         elapsed_s = time.monotonic() - day_start
@@ -283,6 +320,8 @@ def run(*, duration_s: float, per_kind: int, viewers: int, rotate_s: float, hogs
             "frames": frames,
             "missed_deadlines": missed,
             "missed_share_percent": round(100.0 * missed / max(1, frames), 4),
+            # Of the missed: state frames that came, but older than the worker takes (3 periods).
+            "stale_frames": sum(int((r["stats"].get("rejected") or {}).get("stale", 0)) for r in rows),
             "period_error_p99_worst_percent_of_period": round(100.0 * max(p99s) / period_s, 2) if p99s else None,
             "period_error_p99_median_percent_of_period": round(100.0 * statistics.median(p99s) / period_s, 2) if p99s else None,
             "command_gap_max_ms": max(
@@ -293,7 +332,7 @@ def run(*, duration_s: float, per_kind: int, viewers: int, rotate_s: float, hogs
     frames = sum(k["frames"] for k in per_kind_out.values())
     missed = sum(k["missed_deadlines"] for k in per_kind_out.values())
     session_s = sum(k["frames"] * k["period_ms"] / 1e3 for k in per_kind_out.values())
-    outside_s = max(1e-9, session_s - start_exposure_s)
+    outside_s = max(1e-9, session_s - start_exposure_s - stop_exposure_s)
     steal_share = (steal1[0] - steal0[0]) / max(1, steal1[1] - steal0[1])
     result = {
         "benchmark": "clinic_soak",
@@ -320,10 +359,14 @@ def run(*, duration_s: float, per_kind: int, viewers: int, rotate_s: float, hogs
             "p50": round(statistics.median(start_durations_s), 2) if start_durations_s else None,
             "max": round(max(start_durations_s), 2) if start_durations_s else None,
         },
+        "missed_during_other_stops": stop_misses,
+        "missed_during_other_stops_detail": stop_misses_by,
         "missed_per_session_minute": {
             "during_other_starts": round(60.0 * start_misses / max(1e-9, start_exposure_s), 3),
-            "otherwise": round(60.0 * (missed - start_misses) / outside_s, 3),
+            "during_other_stops": round(60.0 * stop_misses / max(1e-9, stop_exposure_s), 3),
+            "otherwise": round(60.0 * (missed - start_misses - stop_misses) / outside_s, 3),
             "start_window_session_s": round(start_exposure_s, 1),
+            "stop_window_session_s": round(stop_exposure_s, 1),
         },
         "viewer_errors": viewer_pool.errors if viewer_pool else 0,
         "per_kind": per_kind_out,
