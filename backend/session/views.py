@@ -35,6 +35,10 @@ carers = require_role("admin", "therapist")
 # and ten viewers of a 1 kHz loop must not cost the web process its CPU.
 MAX_VIEWER_RATE_HZ = 125.0
 SEND_INTERVAL_S = 0.04
+# How often a session's viewers look for new samples (one look for all of them), and at
+# most how often they are woken for them: the worker's batches come every 40 ms.
+FANOUT_POLL_S = 0.01
+FANOUT_MIN_WAKE_S = 0.02
 STATUS_INTERVAL_S = 1.0
 # The 10 s backlog a new viewer gets goes out in pieces this size.
 MAX_SAMPLES_PER_MESSAGE = 200
@@ -228,6 +232,87 @@ async def stream_session(websocket: WebSocket, session_id: str) -> None:
         relays.release(relay)
 
 
+class _Fanout:
+    """The viewers of one telemetry buffer: woken together when samples arrive, each batch encoded once.
+
+    Each viewer used to sleep :data:`SEND_INTERVAL_S` after its own send and
+    encode its own copy of the same samples. With 50 viewers on one event loop
+    the work and the queueing stretched each viewer's round to about 50 ms (20
+    updates/s, against 24 with one viewer), and the JSON encoding was most of
+    the web process's CPU (bench/viewers_mesh.py). Here one task per buffer
+    looks at its sample count every :data:`FANOUT_POLL_S` and wakes every
+    viewer of it when the count changed (or :data:`SEND_INTERVAL_S` passed
+    without samples, so a viewer still sees the session's state and end); the
+    batches come from the worker every 40 ms, so a viewer gets one update per
+    batch. Viewers that ask for the same rows get the same encoded messages.
+    """
+
+    _by_buffer: dict[int, _Fanout] = {}
+    # Encoded reads kept for the other viewers of the same rows: the latest few.
+    CACHE_READS = 8
+
+    def __init__(self, buffer):
+        self.buffer = buffer
+        self.loop = asyncio.get_running_loop()
+        self.viewers = 0
+        self._event = asyncio.Event()
+        self._texts: dict[tuple, list[str]] = {}
+        # The count now, not when the task first runs: samples in between wake the viewers too.
+        self._task = self.loop.create_task(self._watch(buffer.total, self.loop.time()))
+
+    @classmethod
+    def acquire(cls, buffer) -> _Fanout:
+        """The fan-out of ``buffer`` for one more viewer (on the running event loop); give it back with :meth:`release`."""
+        fanout = cls._by_buffer.get(id(buffer))
+        if fanout is None or fanout.buffer is not buffer or fanout.loop is not asyncio.get_running_loop():
+            fanout = cls._by_buffer[id(buffer)] = cls(buffer)
+        fanout.viewers += 1
+        return fanout
+
+    def release(self) -> None:
+        """One viewer left; the last one stops the watch."""
+        self.viewers -= 1
+        if self.viewers <= 0:
+            self._task.cancel()
+            if self._by_buffer.get(id(self.buffer)) is self:
+                del self._by_buffer[id(self.buffer)]
+
+    async def _watch(self, last_total: int, last_wake: float) -> None:
+        while True:
+            await asyncio.sleep(FANOUT_POLL_S)
+            now, total = self.loop.time(), self.buffer.total
+            # New samples, but no more than one wake per FANOUT_MIN_WAKE_S, else at least one per SEND_INTERVAL_S.
+            if (total != last_total and now - last_wake >= FANOUT_MIN_WAKE_S) or now - last_wake >= SEND_INTERVAL_S:
+                last_total, last_wake = total, now
+                event, self._event = self._event, asyncio.Event()
+                event.set()
+
+    async def wait(self) -> None:
+        """Until the next wake: new samples, or :data:`SEND_INTERVAL_S` since the last wake."""
+        await self._event.wait()
+
+    async def send_since(self, websocket: WebSocket, cursor: int, every: int) -> int:
+        """Send ``websocket`` the telemetry messages of the rows from ``cursor`` on (one in ``every``); the next cursor."""
+        rows, next_cursor = self.buffer.since(cursor, every)
+        if not len(rows):
+            return next_cursor
+        # (cursor, next cursor, step, count) names the rows exactly; a row's values never change once written.
+        key = (cursor, next_cursor, every, len(rows))
+        texts = self._texts.get(key)
+        if texts is None:
+            texts = [json.dumps({"type": "telemetry", "samples": self.buffer.columns(rows[i : i + MAX_SAMPLES_PER_MESSAGE])})
+                     for i in range(0, len(rows), MAX_SAMPLES_PER_MESSAGE)]
+            if len(texts) == 1:  # a new viewer's 10 s backlog is its own: not kept
+                self._texts[key] = texts
+                while len(self._texts) > self.CACHE_READS:
+                    del self._texts[next(iter(self._texts))]
+        for text in texts:
+            await websocket.send_text(text)
+            if len(texts) > 1:
+                await asyncio.sleep(0)  # a backlog's pieces: let the other viewers in between
+        return next_cursor
+
+
 async def _stream_local(websocket: WebSocket, session) -> None:
     """The stream of a session this backend runs, from its worker's telemetry buffer."""
     await websocket.accept()
@@ -240,11 +325,11 @@ async def _stream_local(websocket: WebSocket, session) -> None:
     last_state = None
     emg = getattr(runner, "emg", None)  # the knee exoskeleton's live EMG
     emg_cursors = emg.cursors() if emg is not None else None
+    fanout = _Fanout.acquire(buffer)
     try:
         while True:
             finished = runner.state.finished  # read first, so the last samples still go out
-            samples, cursor = buffer.since(cursor, every)
-            await _send_samples(websocket, buffer, samples)
+            cursor = await fanout.send_since(websocket, cursor, every)
             if emg is not None:
                 message, emg_cursors = emg.message_since(emg_cursors)
                 if message is not None:
@@ -256,16 +341,11 @@ async def _stream_local(websocket: WebSocket, session) -> None:
             if finished:
                 await websocket.close()
                 return
-            await asyncio.sleep(SEND_INTERVAL_S)
+            await fanout.wait()
     except (WebSocketDisconnect, RuntimeError):
         return
-
-
-async def _send_samples(websocket: WebSocket, buffer, samples) -> None:
-    for start in range(0, len(samples), MAX_SAMPLES_PER_MESSAGE):
-        chunk = buffer.columns(samples[start : start + MAX_SAMPLES_PER_MESSAGE])
-        await websocket.send_text(json.dumps({"type": "telemetry", "samples": chunk}))
-        await asyncio.sleep(0)
+    finally:
+        fanout.release()
 
 
 # After a remote session's end: its worker's last telemetry batch follows the end by
@@ -289,13 +369,13 @@ async def _stream_remote(websocket: WebSocket, relay: RemoteSession, base: Sessi
     loop = asyncio.get_running_loop()
     last_status = 0.0
     last_state = None
+    fanout = _Fanout.acquire(buffer)
     try:
         while True:
             finished = relay.finished
             if finished:
                 await asyncio.sleep(REMOTE_LAST_SAMPLES_S)
-            samples, cursor = buffer.since(cursor, every)
-            await _send_samples(websocket, buffer, samples)
+            cursor = await fanout.send_since(websocket, cursor, every)
             if relay.lost:
                 await websocket.close(code=1011, reason="the backend running the session does not answer")
                 return
@@ -309,9 +389,11 @@ async def _stream_remote(websocket: WebSocket, relay: RemoteSession, base: Sessi
             if relay.state != last_state or now - last_status >= STATUS_INTERVAL_S:
                 last_state, last_status = relay.state, now
                 await websocket.send_text(json.dumps({"type": "session", "session": relay.read(base).model_dump(mode="json")}))
-            await asyncio.sleep(SEND_INTERVAL_S)
+            await fanout.wait()
     except (WebSocketDisconnect, RuntimeError):
         return
+    finally:
+        fanout.release()
 
 
 async def _ended_read(websocket: WebSocket, session_id: str, timeout_s: float = 3.0) -> SessionRead | None:
