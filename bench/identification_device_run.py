@@ -9,7 +9,8 @@ of ``--duration-s`` each and waits for the pooled fit. It prints, per run:
   baseline measured in the same run: the excitations' own length (the time the
   rig must move, ``4 x duration``); the issue's target is 100 s for 4 x 20 s;
 * K and C's largest error against the simulated truth (target < 5 %) and how
-  many of the nine +-2 sigma intervals cover it (target >= 8);
+  many of the nine +-2 sigma intervals cover it (target >= 8): value +- 2 std,
+  and the fit's own log-scale interval exp(log p +- 2 sigma_log);
 * the machine's CPU steal over the run (``/proc/stat``).
 
     python -m bench.identification_device_run [--duration-s 20] [--seeds 0] [--hogs 0]
@@ -21,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import platform
 import subprocess
@@ -109,6 +111,10 @@ def run_one(*, leg_name: str, seed: int, duration_s: float, hogs: int, log=print
     params = done["parameters"]
     errors = {n: params[n]["value"] / truth[n] - 1.0 for n in PARAMETER_NAMES}
     covered = [n for n in PARAMETER_NAMES if abs(params[n]["value"] - truth[n]) <= 2.0 * params[n]["std"]]
+    # The fit's parameters and covariance are log(K, C, J): its own +-2 sigma interval is
+    # exp(log p +- 2 sigma_log). value +- 2 std (std = value * sigma_log) is that to first order,
+    # short on the far side of a low estimate (for J, sigma_log 0.06-0.12, it differs by ~1 %).
+    covered_log = [n for n in PARAMETER_NAMES if abs(math.log(params[n]["value"] / truth[n])) <= 2.0 * params[n]["rel_std"]]
     excitation_s = 4 * duration_s
     out = {
         "leg": leg_name, "seed": seed, "duration_s": duration_s, "hogs": hogs,
@@ -116,12 +122,17 @@ def run_one(*, leg_name: str, seed: int, duration_s: float, hogs: int, log=print
         "target_wall_s": 100.0 if duration_s == 20.0 else None,
         "max_kc_error_pct": round(100 * max(abs(errors[n]) for n in PARAMETER_NAMES[:6]), 3),
         "errors_pct": {n: round(100 * e, 3) for n, e in errors.items()},
+        "rel_std_pct": {n: round(100 * params[n]["rel_std"], 3) for n in PARAMETER_NAMES},
         "covered_2sigma": len(covered),
+        "not_covered": [n for n in PARAMETER_NAMES if n not in covered],
+        "covered_2sigma_log": len(covered_log),
+        "z_log": {n: round(math.log(params[n]["value"] / truth[n]) / params[n]["rel_std"], 3) for n in PARAMETER_NAMES},
         "quality": done["result"]["device"]["quality"],
         "steal_pct": round(100.0 * (steal1[0] - steal0[0]) / max(1, steal1[1] - steal0[1]), 2),
     }
     log(f"{leg_name:9s} seed {seed}: {wall_s:6.1f} s wall = {out['wall_over_excitation']:.2f} x the {excitation_s:.0f} s "
-        f"of excitation; K, C within {out['max_kc_error_pct']:.2f} %; 2 sigma covers {len(covered)}/9; "
+        f"of excitation; K, C within {out['max_kc_error_pct']:.2f} %; 2 sigma covers {len(covered)}/9 "
+        f"({len(covered_log)}/9 in log scale); "
         f"steal {out['steal_pct']:.1f} %")
     return out
 

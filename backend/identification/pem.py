@@ -12,7 +12,9 @@ filters.  The 9 log-parameters are fitted by ``scipy.optimize.least_squares``
 innovation standard deviation: eq. 17's Gauss-Newton step is the undamped
 case), with a finite-difference Jacobian evaluated as one batch (sharing the
 base point's Kalman gain: the gain's own parameter dependence is second order
-when, as here, the process noise is small).
+when, as here, the process noise is small).  A trial parameter vector whose
+model or predictor diverges gets a bounded, finite prediction, so its residual
+is large and the optimiser steps back (:func:`_bounded_prediction`).
 
 Three things the paper does not do, because the issue's check found them
 necessary for honest numbers:
@@ -87,6 +89,7 @@ __all__ = [
     "DEFAULT_FORCE_NOISE_STD_N",
     "HAC_LAG_S",
     "UNPINNED_STD_LOG",
+    "PREDICTION_BOUND",
 ]
 
 #: Relative standard error above which a parameter is reported unidentifiable.
@@ -98,6 +101,9 @@ HAC_LAG_S = 0.2
 #: Standard error (log-parameters, i.e. relative) of a direction the data and prior do not pin:
 #: a factor e^10 (2e4) either way, far above any threshold, finite so the covariance stays usable.
 UNPINNED_STD_LOG = 10.0
+#: Bound of a prediction, in multiples of the record's largest measured |y|: a trial
+#: parameter vector whose model diverges is predicted at the bound (see _bounded_prediction).
+PREDICTION_BOUND = 100.0
 #: Relative step of the finite-difference Jacobian in log-parameters.
 _FD_STEP = 1e-6
 
@@ -253,19 +259,59 @@ def _predict_batch(family, theta: np.ndarray, r: int, rec: _Prepared, n: int, *,
     ``shared_gain``: the Kalman gain of ``theta[0]`` for all sets (the
     finite-difference Jacobian then leaves out the gain's own, second-order,
     dependence on the parameters; the residual itself always uses its exact gain).
+
+    A set whose model is not finite (``exp(theta)`` overflows, or its
+    discretisation does) or whose predictor diverges gets the prediction
+    bound of :func:`_bounded_prediction` instead of NaN or inf.
     """
-    A, B = family.continuous(theta, r)
-    Ad, Bd = discretize_zoh(A, B, rec.period_s)
+    with np.errstate(over="ignore", invalid="ignore"):
+        ok = np.all(np.isfinite(np.exp(theta)), axis=1)
+    out = np.full((theta.shape[0], n), np.inf)
+    if not ok.any():
+        return _bounded_prediction(out, rec)
+    # Non-finite sets are replaced by a finite one for the batched linear
+    # algebra (one NaN would spoil the batch's inverse and exponential).
+    safe = np.where(ok[:, None], theta, theta[np.argmax(ok)][None])
+    with np.errstate(all="ignore"):
+        A, B = family.continuous(safe, r)
+        ok &= np.all(np.isfinite(A), axis=(1, 2)) & np.all(np.isfinite(B), axis=(1, 2))
+        A = np.where(ok[:, None, None], A, 0.0)
+        B = np.where(ok[:, None, None], B, 0.0)
+        Ad, Bd = discretize_zoh(A, B, rec.period_s)
+    ok &= np.all(np.isfinite(Ad), axis=(1, 2)) & np.all(np.isfinite(Bd), axis=(1, 2))
     C = family.output_row(r)
     u, y = rec.u[:n], (rec.y - rec.defect)[:n]
-    out = np.empty((theta.shape[0], n))
     K = None
-    for p in range(theta.shape[0]):
+    for p in np.flatnonzero(ok):
         if K is None or not shared_gain:
             K = _kalman_gain(Ad[p], Bd[p], C, rec.force_var, rec.noise_var)
         F = Ad[p] - np.outer(K, C)
-        out[p] = _filter_output(F, Bd[p, :, 0], K, C, u, y)
-    return out + rec.defect[:n]
+        try:
+            with np.errstate(all="ignore"):
+                out[p] = _filter_output(F, Bd[p, :, 0], K, C, u, y)
+        except np.linalg.LinAlgError:
+            out[p] = np.inf
+    return _bounded_prediction(out + rec.defect[:n], rec)
+
+
+def _bounded_prediction(pred: np.ndarray, rec: _Prepared) -> np.ndarray:
+    """Predictions clipped to ``±PREDICTION_BOUND`` times the record's peak ``|y|``; NaN and inf to the bound.
+
+    A trial parameter vector of the optimiser can make the model diverge
+    (an unstable or overflowing predictor, a NaN from a non-finite model).
+    Its residual must stay finite: a NaN ends the fit (the predictor's
+    eigen-decomposition refuses it, and MINPACK's Levenberg-Marquardt,
+    ``lmder``, cannot compare a NaN sum of squares), while a step whose sum
+    of squares rises is simply rejected and the trust region shrunk.  A clipped sample's weighted residual is at
+    least ``99 |y|_max / sigma`` (some 10^3 at the paper's 1/20 noise
+    ratio), so a diverged prediction costs far more than any fit's residual
+    while no prediction within a hundred times the measured range is
+    touched.  The rule is a penalty, not a model: at an accepted estimate no
+    prediction is clipped.
+    """
+    bound = PREDICTION_BOUND * max(float(np.max(np.abs(rec.y))), rec.sigma_m)
+    pred = np.nan_to_num(pred, nan=bound, posinf=bound, neginf=-bound)
+    return np.clip(pred, -bound, bound)
 
 
 def estimate_noise_std(signal: np.ndarray) -> float:

@@ -33,9 +33,8 @@ PARAMETERS = ("K1", "K2", "K3", "C1", "C2", "C3", "J1", "J2", "J3")
 
 @pytest.fixture
 def backend():
-    """A backend whose children run single-threaded BLAS: the fits' 7 x 7 matrices gain nothing from
-    OpenBLAS's threads, which only contend for the cores (the final fit took several times longer)."""
-    b = Backend(f"t{uuid.uuid4().hex[:10]}", extra_env={"OPENBLAS_NUM_THREADS": "1"})
+    """A backend (its children run one BLAS thread each, as every process: hardware/__init__.py)."""
+    b = Backend(f"t{uuid.uuid4().hex[:10]}")
     yield b
     b.close()
 

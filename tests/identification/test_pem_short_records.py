@@ -11,10 +11,18 @@ import json
 import numpy as np
 import pytest
 
-from backend.identification.pem import UNPINNED_STD_LOG, _bounded_inverse, fit_single
+from backend.identification.pem import (
+    DEFAULT_FORCE_NOISE_STD_N,
+    UNPINNED_STD_LOG,
+    Leg3DofFamily,
+    _bounded_inverse,
+    _Objective,
+    _prepare,
+    fit_single,
+)
 from backend.identification.simulation import simulate_record
 from backend.identification.subject import TABLE2_SUBJECT
-from hardware.plants.leg3dof import TABLE3_NOMINAL
+from hardware.plants.leg3dof import PARAMETER_NAMES, TABLE3_NOMINAL
 
 # (duration_s, configuration, seed) of paper-noise records whose single fit
 # left some parameter unpinned; the first three gave NaN before the fix, the
@@ -50,6 +58,25 @@ def test_short_single_record_has_a_finite_covariance_and_flags_what_it_does_not_
     assert all(payload["parameters"][n]["std"] is not None for n in unpinned)
 
 
+def test_a_diverging_trial_parameter_vector_has_a_finite_large_residual():
+    """Levenberg-Marquardt steps back from a finite, large residual; from a NaN it cannot.
+
+    The 4 s record above, with one BLAS thread, had the optimiser try log C2 of
+    about 1e6 (a direction it does not pin): exp overflowed and the fit ended in NaN.
+    """
+    record = simulate_record(TABLE3_NOMINAL, "3", duration_s=1.0, seed=0)
+    objective = _Objective(Leg3DofFamily(TABLE2_SUBJECT, [record.configuration.angles_rad]),
+                           _prepare([record], 0.2, DEFAULT_FORCE_NOISE_STD_N), None)
+    theta = np.log(TABLE3_NOMINAL.as_vector())
+    cost = float(objective.fun(theta) @ objective.fun(theta))
+    for name, log_value in (("C2", 1.0e6), ("K1", 800.0), ("J3", np.inf), ("K2", np.nan)):
+        trial = theta.copy()
+        trial[PARAMETER_NAMES.index(name)] = log_value
+        residual, jacobian = objective.fun(trial), objective.jac(trial)
+        assert np.all(np.isfinite(residual)) and np.all(np.isfinite(jacobian)), name
+        assert residual @ residual > 1e3 * cost, name
+
+
 def test_bounded_inverse_floors_only_what_is_not_pinned():
     rng = np.random.default_rng(1)
     Q, _ = np.linalg.qr(rng.normal(size=(5, 5)))
@@ -64,8 +91,21 @@ def test_bounded_inverse_floors_only_what_is_not_pinned():
 
 
 def test_long_pooled_fit_is_unchanged(nominal_pooled):
-    """Four configurations x 20 s: estimates and standard errors as before the fix, to 1e-9."""
-    # Produced by pem.py before the fix (pseudo-inverse covariance) from the same records.
+    """Four configurations x 20 s: estimates and standard errors as before the fix, to 1 % of their own spread.
+
+    The recorded values were produced by pem.py before the fix (pseudo-inverse
+    covariance) from the same records, with OpenBLAS's default threads. With one
+    BLAS thread per process (hardware/__init__.py) matrix products sum in
+    another order, Levenberg-Marquardt takes another path (16 function
+    evaluations against 19) and stops elsewhere within its tolerance: ``ftol``
+    1e-10 on a cost of about 3e4 leaves ``sqrt(2 * 1e-10 * 3e4)`` ~ 0.25 % of
+    a standard error in any direction; J3 moved by 0.08 % of its standard
+    error (2e-4 relative), the others by less. So each estimate is compared in
+    units of its own standard error (log scale), not to 1e-9: a change of 1 %
+    of a standard error is numerical noise, not a different fit; one the fix
+    could make (a pinned parameter floored, a changed covariance) is far
+    larger.
+    """
     values = (201.54655830109652, 99.0840630031222, 25.075122655498777, 40.16160949808928, 19.909086941221236,
               10.036697457441297, 0.1563428942324352, 0.050610427285562185, 0.0038179158312646355)
     rel_std = (0.012156900988106616, 0.007660686079562389, 0.0030297095805719826, 0.009545156788114444,
@@ -75,8 +115,10 @@ def test_long_pooled_fit_is_unchanged(nominal_pooled):
                     0.00915435305315877, 0.002491722385491042, 0.337333905843217, 0.20060040082828742,
                     0.4135931408050002)
     params = list(nominal_pooled.parameters.values())
-    np.testing.assert_allclose([p.value for p in params], values, rtol=1e-9)
-    np.testing.assert_allclose([p.rel_std for p in params], rel_std, rtol=1e-9)
-    np.testing.assert_allclose([p.data_rel_std for p in params], data_rel_std, rtol=1e-9)
+    moved_in_std = np.log([p.value for p in params]) - np.log(values)
+    np.testing.assert_array_less(np.abs(moved_in_std / rel_std), 0.01)
+    # The standard errors follow the Jacobian at the stopping point: 1e-3 relative holds them (moved 6e-5).
+    np.testing.assert_allclose([p.rel_std for p in params], rel_std, rtol=1e-3)
+    np.testing.assert_allclose([p.data_rel_std for p in params], data_rel_std, rtol=1e-3)
     assert nominal_pooled.unidentifiable == ["J1", "J3"]
     _assert_finite_spd(nominal_pooled.covariance_log)

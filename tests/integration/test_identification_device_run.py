@@ -37,15 +37,9 @@ POLL_S = 0.1
 BACKGROUND = {"X-Rehab-Background": "1"}  # polls are not the user's activity
 
 
-#: The backend's children (compute workers above all) with single-threaded BLAS: the fits' matrices
-#: are 7 x 7, and OpenBLAS's threads only contend for the cores (a 5 s record's fit took 11 s with
-#: them on a loaded 2-core machine, 2.4 s without).
-SINGLE_THREADED_BLAS = {"OPENBLAS_NUM_THREADS": "1"}
-
-
 @pytest.fixture(scope="module")
 def backend():
-    b = Backend(f"t{uuid.uuid4().hex[:10]}", extra_env=SINGLE_THREADED_BLAS)
+    b = Backend(f"t{uuid.uuid4().hex[:10]}")  # one BLAS thread per process: hardware/__init__.py
     yield b
     b.close()
 
