@@ -134,6 +134,7 @@ class SimulatedPneumaticRig:
         self.wrong_mode_commands = 0
         self._ident: _Identification | None = None  # replaced in one assignment (Zenoh's thread vs the loop's)
         self._next_index = 0  # the sample index the next identification set-up starts at
+        self._setups = 0  # identification set-ups made so far: each draws sensor noise of its own
         self._commanded = False  # the last write was a command (a session drives the rig)
         self._lock = threading.Lock()  # a set-up change against a write
         # Clip ranges of the state channels (sensor spans), in schema order.
@@ -221,11 +222,16 @@ class SimulatedPneumaticRig:
         if isinstance(kp, bool) or not isinstance(kp, (int, float)) or not math.isfinite(kp) or not 0.0 <= kp <= MAX_FORCE_GAIN:
             raise ValueError(f"force_gain must be a finite number within [0, {MAX_FORCE_GAIN:g}], got {kp!r}")
         c = self.config
+        # One noise stream per set-up, from the node's seed and the set-up's number: with the
+        # node's seed alone every record of a run carried the same sensor noise (shifted by its
+        # start), which the pooled fit takes as independent.
+        self._setups += 1
+        noise_seed = int(np.random.SeedSequence([c.seed, self._setups]).generate_state(1)[0])
         rig = ForceLoopRig(ForceLoopRigConfig(
             pose_rad=tuple(math.radians(a) for a in angles_deg), params=self.leg, geometry=geometry,
             force_gain=float(kp), tau_a_s=c.tau_a_s, air_stiffness_N_per_m=c.nominal_stiffness_N_per_m,
             period_s=c.period_s, substep_s=1.0 / SAMPLES_RATE_HZ, max_force_N=PNEUMATIC_MAX_FORCE_N,
-            force_noise_std_N=c.force_noise_N, displacement_noise_std_m=c.position_noise_m, seed=c.seed,
+            force_noise_std_N=c.force_noise_N, displacement_noise_std_m=c.position_noise_m, seed=noise_seed,
         ))
         setup = {"setup": "identification", "configuration": label, "angles_deg": list(angles_deg),
                  "force_loop": rig.force_loop_parameters(), "leg_geometry": asdict(geometry)}
