@@ -172,13 +172,15 @@ def _run_session(spec: WorkerSpec, session: zenoh.Session, conn: Connection, thr
     outcome = "ended"
     try:
         while True:
-            if conn.poll(PUBLISH_INTERVAL_S):
-                try:
-                    request = conn.recv()
-                except EOFError:  # no release: the device must see its controller lost
-                    request = {"type": "stop", "reason": "backend process gone", "release": False,
-                               "session_id": spec.session_id}
-                    outcome = "backend gone"
+            try:
+                request = conn.recv() if conn.poll(PUBLISH_INTERVAL_S) else None
+            except (EOFError, OSError):
+                # No release: the device must see its controller lost. A killed web process's
+                # end of the pipe reads as EOF, or as a reset when it died with statuses unread.
+                request = {"type": "stop", "reason": "backend process gone", "release": False,
+                           "session_id": spec.session_id}
+                outcome = "backend gone"
+            if request is not None:
                 kind = request.get("type")
                 if request.get("session_id") != spec.session_id:
                     pass  # for an earlier session of this worker
