@@ -19,17 +19,13 @@ import pytest
 import zenoh
 
 from backend.session import service
-from backend.session.admittance import AdmittanceGains, InnerPdGains
 from backend.session.errors import SessionError
-from backend.session.pneumatic_law import PneumaticAdmittanceSpec
 from backend.session.service import SessionManager
-from backend.session.trajectory import Trajectory
-from backend.session.worker import WorkerSpec, parse_control_request
+from backend.session.worker import parse_control_request
 from backend.session.worker_pool import WorkerPool
-from hardware.plants.pneumatic_cylinder import CylinderGeometry
 from hardware.protocol import keys
 from hardware.zenoh_config import make_config
-from tests.conftest import free_port
+from tests.backend.warm_workers import next_message, rig_spec, router  # noqa: F401  (router: a fixture)
 
 GAINS = {"K_ad_N_per_m": 8000.0, "C_ad_N_s_per_m": 20.0, "M_ad_kg": 0.0}
 
@@ -66,37 +62,6 @@ def test_a_malformed_control_request_is_refused(payload):
 
 
 # -- the worker's protocol -----------------------------------------------------
-
-
-@pytest.fixture
-def router():
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
-    session = zenoh.open(make_config(mode="router", listen=[endpoint]))
-    yield endpoint
-    session.close()
-
-
-def _spec(session_id: str, endpoint: str, tmp_path) -> WorkerSpec:
-    """A rig session on a device that does not exist: it stays ``starting`` until stopped."""
-    law = PneumaticAdmittanceSpec(
-        gains=AdmittanceGains(15000.0, 15.0), inner_pd=InnerPdGains(8000.0, 40.0), x_c_limits_m=(-0.05, 0.05),
-        max_force_N=500.0, trajectory=Trajectory(), geometry=CylinderGeometry(),
-    )
-    return WorkerSpec(
-        session_id=session_id, site="pooltest", device_id="nobody", period_s=0.016, law=law, link_timeout_s=30.0,
-        command_window_fraction=0.5, zenoh_connect=(endpoint,), recording_path=str(tmp_path / f"{session_id}.mcap"),
-        device_info={"kind": "pneumatic"}, metadata={},
-    )
-
-
-def _next(conn, kind: str, timeout_s: float = 20.0) -> dict:
-    """The worker's next message of type ``kind`` (statuses come every 0.25 s)."""
-    deadline = time.monotonic() + timeout_s
-    while conn.poll(max(0.0, deadline - time.monotonic())):
-        message = conn.recv()
-        if message.get("type") == kind:
-            return message
-    raise AssertionError(f"no {kind!r} from the worker within {timeout_s} s")
 
 
 class _Asker(threading.Thread):
@@ -139,12 +104,12 @@ def test_a_gain_change_over_zenoh_is_answered_with_the_web_process_verdict(route
     try:
         worker = pool.acquire()
         session_id = "gains-1"
-        worker.conn.send({"type": "session", "session_id": session_id, "spec": _spec(session_id, router, tmp_path)})
+        worker.conn.send({"type": "session", "session_id": session_id, "spec": rig_spec(session_id, router, tmp_path)})
         _wait_control(asking, session_id)
 
         # Taken: the web process sends the checked gains, then its answer.
         asker = _Asker(asking, session_id, {"type": "gains", "gains": GAINS})
-        request = _next(worker.conn, "gains_request")
+        request = next_message(worker.conn, "gains_request")
         assert (request["session_id"], request["gains"]) == (session_id, GAINS)
         worker.conn.send({"type": "gains", "session_id": session_id, "gains": GAINS})
         worker.conn.send({"type": "gains_answer", "session_id": session_id, "request_id": request["request_id"],
@@ -156,7 +121,7 @@ def test_a_gain_change_over_zenoh_is_answered_with_the_web_process_verdict(route
         # Refused: the web process's status and message, as they are. And one at a time:
         # a second change waits until the first is answered.
         asker = _Asker(asking, session_id, {"type": "gains", "gains": {"K_ad_N_per_m": 100.0, "C_ad_N_s_per_m": 15.0}})
-        request = _next(worker.conn, "gains_request")
+        request = next_message(worker.conn, "gains_request")
         second = _Asker(asking, session_id, {"type": "gains", "gains": GAINS})
         deadline = time.monotonic() + 1.0
         while time.monotonic() < deadline:  # statuses only, no second gains_request
@@ -171,7 +136,7 @@ def test_a_gain_change_over_zenoh_is_answered_with_the_web_process_verdict(route
                           "answer": {"ok": False, "status": 422, "error": "too soft", "nearest": None}})
         answer = asker.answer()
         assert (answer["ok"], answer["status"], answer["error"]) == (False, 422, "too soft"), answer
-        request = _next(worker.conn, "gains_request")  # now the second
+        request = next_message(worker.conn, "gains_request")  # now the second
         assert request["gains"] == GAINS
         worker.conn.send({"type": "gains_answer", "session_id": session_id, "request_id": request["request_id"],
                           "answer": {"ok": True, "gains": GAINS}})
@@ -184,11 +149,11 @@ def test_a_gain_change_over_zenoh_is_answered_with_the_web_process_verdict(route
 
         # Still waiting when the session ends: refused as not running.
         asker = _Asker(asking, session_id, {"type": "gains", "gains": GAINS})
-        _next(worker.conn, "gains_request")
+        next_message(worker.conn, "gains_request")
         worker.conn.send({"type": "stop", "session_id": session_id, "reason": "done"})
         answer = asker.answer()
         assert (answer["ok"], answer["status"], answer["error"]) == (False, 409, "session is stopped, not running"), answer
-        _next(worker.conn, "idle")
+        next_message(worker.conn, "idle")
     finally:
         asking.close()
         if worker is not None:
