@@ -7,7 +7,9 @@ instead, from what that session's worker publishes for anyone:
 
 * its telemetry batches, ``rehab/<site>/sessions/<id>/telemetry``;
 * its events (``start``, ``stop``, ``estop``, ``fault`` ...), ``.../events``,
-  which tell the end at once;
+  which tell the end at once, and a ``gain_change`` (counted in
+  ``gain_changes``: the stream then reads the session's row again, which holds
+  the settings the running backend let through);
 * its ``control`` queryable, asked for the ``status`` once a second: state,
   stop reason, the loop's counters, the device's flags, and what a viewer needs
   to draw the samples (``channels``, ``viewer_channels``, ``period_s``, ``site``).
@@ -96,6 +98,7 @@ class RemoteSession:
         self.status = status  # the latest answer
         self.telemetry_rejects = 0
         self.lost = False  # the worker stopped answering before any end was seen
+        self.gain_changes = 0  # gain_change events seen: the row's settings changed
         self.viewers = 0  # kept by RemoteSessions
         self._end: tuple[str, str | None] | None = None  # (state, reason) from an end event
         self._last_answer = time.monotonic()
@@ -183,7 +186,10 @@ class RemoteSession:
             event = json.loads(sample.payload.to_bytes())
         except ValueError:
             return
-        state = END_EVENTS.get(event.get("kind")) if isinstance(event, dict) else None
+        kind = event.get("kind") if isinstance(event, dict) else None
+        if kind == "gain_change":
+            self.gain_changes += 1
+        state = END_EVENTS.get(kind)
         if state is not None and self._end is None:
             reason = event.get("reason")
             self._end = (state, str(reason)[:255] if reason is not None else None)

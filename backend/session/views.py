@@ -351,6 +351,9 @@ async def _stream_local(websocket: WebSocket, session) -> None:
 # After a remote session's end: its worker's last telemetry batch follows the end by
 # up to one publish interval (40 ms), and the Zenoh mesh adds its latency.
 REMOTE_LAST_SAMPLES_S = 0.25
+# After a remote session's gain change its row is read again for this long [s], once a
+# status: the running backend writes the new settings beside its worker's event, not before.
+REMOTE_SETTINGS_REREAD_S = 3.0
 
 
 async def _stream_remote(websocket: WebSocket, relay: RemoteSession, base: SessionRead) -> None:
@@ -369,6 +372,7 @@ async def _stream_remote(websocket: WebSocket, relay: RemoteSession, base: Sessi
     loop = asyncio.get_running_loop()
     last_status = 0.0
     last_state = None
+    seen_changes, reread_until = 0, -1.0  # a change counted before this stream began: read the row again too
     fanout = _Fanout.acquire(buffer)
     try:
         while True:
@@ -386,14 +390,29 @@ async def _stream_remote(websocket: WebSocket, relay: RemoteSession, base: Sessi
                 await websocket.send_text(json.dumps({"type": "session", "session": read.model_dump(mode="json")}))
                 await websocket.close()
                 return
+            if relay.gain_changes != seen_changes:  # new settings: show them at once
+                seen_changes, reread_until, last_status = relay.gain_changes, now + REMOTE_SETTINGS_REREAD_S, 0.0
             if relay.state != last_state or now - last_status >= STATUS_INTERVAL_S:
                 last_state, last_status = relay.state, now
+                if now < reread_until:
+                    base = await _live_row(websocket, base)
                 await websocket.send_text(json.dumps({"type": "session", "session": relay.read(base).model_dump(mode="json")}))
             await fanout.wait()
     except (WebSocketDisconnect, RuntimeError):
         return
     finally:
         fanout.release()
+
+
+async def _live_row(websocket: WebSocket, base: SessionRead) -> SessionRead:
+    """The session's row as it is now (its settings), or ``base`` if it is gone."""
+
+    def read() -> SessionRead:
+        with websocket.app.state.db.session() as db:
+            row = db.get(SessionRecord, base.id)
+            return read_record(row) if row is not None else base
+
+    return await run_in_threadpool(read)
 
 
 async def _ended_read(websocket: WebSocket, session_id: str, timeout_s: float = 3.0) -> SessionRead | None:

@@ -7,7 +7,8 @@
   backend checks them as its own (the same region, the same refusal) and the law takes only
   those it let through;
 * a viewer on one backend watches live a session the other one runs (its telemetry and
-  status relayed over Zenoh, backend.session.remote_stream), until it ends;
+  status relayed over Zenoh, backend.session.remote_stream), until it ends, and sees a
+  gain change made through either backend;
 * a backend that starts while the other runs a session leaves that session alone (its
   start-up marks only its own orphaned sessions).
 """
@@ -135,15 +136,26 @@ def test_gains_changed_through_the_other_backend_are_checked_by_the_running_one(
     session = start_session(a, K_ad=15000.0, C_ad=15.0)
     url = f"/api/sessions/{session['id']}/gains"
     inside = {"K_ad_N_per_m": 8000.0, "C_ad_N_s_per_m": 20.0, "M_ad_kg": 0.0}
-    sent = time.monotonic()
-    r = b.client.patch(url, json=inside)
-    assert r.status_code == 200, r.text
-    print(f"gain change through the other backend: answered in {(time.monotonic() - sent) * 1e3:.0f} ms")
-    assert r.json()["state"] == "running" and r.json()["gains"] == inside, r.json()
-    assert r.json()["stats"]["frames"] > 0  # the running worker's status, not only the row
-    live_on_a = a.client.get(f"/api/sessions/{session['id']}").json()  # a's live session
-    row_on_b = b.client.get(f"/api/sessions/{session['id']}").json()  # b reads the shared row
-    assert live_on_a["gains"] == inside and row_on_b["gains"] == inside, (live_on_a, row_on_b)
+    watcher = StreamWatcher(b.url, b.client, session["id"])  # b's live stream of a's session
+    try:
+        sent = time.monotonic()
+        r = b.client.patch(url, json=inside)
+        assert r.status_code == 200, r.text
+        print(f"gain change through the other backend: answered in {(time.monotonic() - sent) * 1e3:.0f} ms")
+        assert r.json()["state"] == "running" and r.json()["gains"] == inside, r.json()
+        assert r.json()["stats"]["frames"] > 0  # the running worker's status, not only the row
+        live_on_a = a.client.get(f"/api/sessions/{session['id']}").json()  # a's live session
+        row_on_b = b.client.get(f"/api/sessions/{session['id']}").json()  # b reads the shared row
+        assert live_on_a["gains"] == inside and row_on_b["gains"] == inside, (live_on_a, row_on_b)
+        # The stream shows the new gains too, not those it opened with.
+        deadline = time.monotonic() + 10.0
+        while not any(s["gains"] == inside for s in watcher.sessions()) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        streamed = [s["gains"] for s in watcher.sessions()]
+        assert streamed[0] != inside and inside in streamed, streamed
+        print(f"b's stream showed the new gains {time.monotonic() - sent:.2f} s after the change was sent")
+    finally:
+        watcher.close()
 
     # Outside the robust region: refused with the running backend's own message, nothing changes.
     outside = {"K_ad_N_per_m": 100.0, "C_ad_N_s_per_m": 15.0, "M_ad_kg": 0.0}
