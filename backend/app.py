@@ -201,6 +201,11 @@ class AccessLog:
 
         try:
             await self.app(scope, receive, send_and_note)
+        except BaseException:
+            # Unhandled: Starlette's outermost middleware answers 500 after us, if nothing was sent yet.
+            if status["code"] == 0:
+                status["code"] = 500
+            raise
         finally:
             template = getattr(scope.get("route"), "path", "") or "(no route)"
             access.info("%s %s %d %.1f ms", scope["method"], template, status["code"], (time.perf_counter() - started) * 1e3)
