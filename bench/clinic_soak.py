@@ -14,8 +14,9 @@ at normal priority. It prints, per device kind and overall:
   (target 0), and the longest gap between two commands seen by any device;
 * the running sessions' misses per session-minute inside start windows and
   inside stop windows against outside them: a start (or a stop) that costs
-  deadlines shows as a higher rate inside; and how many of the misses were
-  state frames that came but too late for the worker (stale) rather than lost;
+  deadlines shows as a higher rate inside; and what the misses were: commands
+  the worker sent after their window (late), state frames that never came
+  (lost), or came too old for the worker (stale);
 * the machine's CPU steal over the run (from ``/proc/stat``), beside the figures.
 
     python -m bench.clinic_soak [--duration-s 600] [--per-kind 2] [--viewers 2] [--rotate-s 15] [--hogs 2]
@@ -135,21 +136,48 @@ def _device_statuses(endpoint: str, site: str, device_ids: list[str]) -> dict[st
 STATUS_CATCH_UP_S = 0.3
 
 
-def _missed(client: httpx.Client, session_ids: list[str]) -> dict[str, tuple[int, int]]:
-    """Per running session: (missed deadlines, of which state frames that arrived stale)."""
+def _missed(client: httpx.Client, session_ids: list[str]) -> dict[str, dict[str, int]]:
+    """Per running session: its missed deadlines, of which commands sent late, state frames lost,
+    and state frames its worker rejected, by reason."""
     out = {}
     for sid in session_ids:
         r = client.get(f"/api/sessions/{sid}")
         if r.status_code == 200 and r.json()["state"] == "running":
             stats = r.json()["stats"]
-            out[sid] = (stats["missed_deadlines"], int((stats.get("rejected") or {}).get("stale", 0)))
+            rejected = {k: int(v) for k, v in (stats.get("rejected") or {}).items() if k not in ("accepted", "gap")}
+            out[sid] = {"missed": stats["missed_deadlines"], "late": int(stats.get("late_commands", 0)),
+                        "lost": _lost_frames(stats), **rejected}
     return out
 
 
-def _window_misses(before: dict, after: dict) -> dict[str, list[int]]:
-    """Misses between two :func:`_missed` reads, per session that missed any: [missed, stale]."""
-    return {sid: [after[sid][0] - before[sid][0], after[sid][1] - before[sid][1]]
-            for sid in before if sid in after and after[sid][0] > before[sid][0]}
+def _lost_frames(stats: dict) -> int:
+    """State frames that never reached the worker: the gaps between accepted frames, less the
+    frames that came and were rejected (a reordered one opens no gap)."""
+    rejected = stats.get("rejected") or {}
+    return int(rejected.get("gap", 0)) - sum(int(rejected.get(k, 0)) for k in ("decode", "nan", "range", "stale"))
+
+
+def _window_misses(before: dict, after: dict) -> dict[str, dict[str, int]]:
+    """Misses between two :func:`_missed` reads, per session that missed any: ``missed``, and of
+    them ``late`` (the command went out after its window), ``lost`` (the state never came) and
+    the rejected state frames by reason (``stale``: came older than the worker takes)."""
+    out = {}
+    for sid, b in before.items():
+        a = after.get(sid)
+        if a is not None and a["missed"] > b["missed"]:
+            out[sid] = {k: a[k] - b.get(k, 0) for k in a if k == "missed" or a[k] > b.get(k, 0)}
+    return out
+
+
+def _by_cause(windows: list[dict]) -> dict[str, int]:
+    """The windows' misses summed by cause (``late``, ``lost``, ``stale``, ...)."""
+    total: dict[str, int] = {}
+    for window in windows:
+        for misses in window["misses"].values():
+            for cause, n in misses.items():
+                if cause != "missed":
+                    total[cause] = total.get(cause, 0) + n
+    return total
 
 
 def run(*, duration_s: float, per_kind: int, viewers: int, rotate_s: float, hogs: int, logs: Path | None = None,
@@ -234,9 +262,9 @@ def run(*, duration_s: float, per_kind: int, viewers: int, rotate_s: float, hogs
             stop_exposure_s += (time.monotonic() - window_start) * len(running)
             missed = _window_misses(before, after)
             if missed:
-                stop_misses += sum(m for m, _ in missed.values())
+                stop_misses += sum(m["missed"] for m in missed.values())
                 stop_misses_by.append({"stopping": session["device_id"], "t_s": round(time.monotonic() - t0, 1),
-                                       "missed_stale": missed})
+                                       "misses": missed})
 
         def start(kind: str, device_id: str) -> None:
             nonlocal start_misses, start_exposure_s
@@ -252,9 +280,9 @@ def run(*, duration_s: float, per_kind: int, viewers: int, rotate_s: float, hogs
             start_exposure_s += (time.monotonic() - window_start) * len(running)
             missed = _window_misses(before, after)
             if missed:
-                start_misses += sum(m for m, _ in missed.values())
+                start_misses += sum(m["missed"] for m in missed.values())
                 start_misses_by.append({"starting": device_id, "t_s": round(time.monotonic() - t0, 1),
-                                        "missed_stale": missed})
+                                        "misses": missed})
             if r.status_code != 201:
                 refused.append(f"{device_id}: {r.status_code} {r.text[:200]}")
                 log(f"{time.monotonic() - t0:7.1f} s  start on {device_id} refused: {r.status_code} {r.text[:200]}")
@@ -320,7 +348,10 @@ def run(*, duration_s: float, per_kind: int, viewers: int, rotate_s: float, hogs
             "frames": frames,
             "missed_deadlines": missed,
             "missed_share_percent": round(100.0 * missed / max(1, frames), 4),
-            # Of the missed: state frames that came, but older than the worker takes (3 periods).
+            # Of the missed: commands sent after their window, state frames that never came,
+            # and state frames that came older than the worker takes (3 periods).
+            "late_commands": sum(int(r["stats"].get("late_commands", 0)) for r in rows),
+            "lost_frames": sum(_lost_frames(r["stats"]) for r in rows),
             "stale_frames": sum(int((r["stats"].get("rejected") or {}).get("stale", 0)) for r in rows),
             "period_error_p99_worst_percent_of_period": round(100.0 * max(p99s) / period_s, 2) if p99s else None,
             "period_error_p99_median_percent_of_period": round(100.0 * statistics.median(p99s) / period_s, 2) if p99s else None,
@@ -352,6 +383,7 @@ def run(*, duration_s: float, per_kind: int, viewers: int, rotate_s: float, hogs
         "refused_starts": refused,
         "missed_share_percent": round(100.0 * missed / max(1, frames), 4),
         "missed_during_other_starts": start_misses,
+        "missed_during_other_starts_by_cause": _by_cause(start_misses_by),
         "missed_during_other_starts_detail": start_misses_by,
         # Does a start cost running sessions deadlines? Their miss rate inside start windows
         # against outside them (the machine's own stalls make the second non-zero).
@@ -360,6 +392,7 @@ def run(*, duration_s: float, per_kind: int, viewers: int, rotate_s: float, hogs
             "max": round(max(start_durations_s), 2) if start_durations_s else None,
         },
         "missed_during_other_stops": stop_misses,
+        "missed_during_other_stops_by_cause": _by_cause(stop_misses_by),
         "missed_during_other_stops_detail": stop_misses_by,
         "missed_per_session_minute": {
             "during_other_starts": round(60.0 * start_misses / max(1e-9, start_exposure_s), 3),

@@ -54,7 +54,7 @@ END_EVENTS = {"stop": "stopped", "estop": "estopped", "fault": "faulted"}
 FINISHED_STATES = frozenset(("stopped", "estopped", "faulted"))
 
 _STATS_DEFAULTS = {
-    "frames": 0, "commands": 0, "missed_deadlines": 0, "u_c_clipped": 0, "period_error_p50_s": None,
+    "frames": 0, "commands": 0, "missed_deadlines": 0, "late_commands": 0, "u_c_clipped": 0, "period_error_p50_s": None,
     "period_error_p99_s": None, "period_error_max_s": None, "command_latency_p99_s": None, "rejected": {},
 }
 

@@ -64,7 +64,12 @@ class LoopStats:
 
     frames: int = 0
     commands: int = 0
+    # A missed deadline is a state frame that got no command (lost, or rejected by the
+    # validator) or a command sent more than the command window after its state was
+    # stamped (late_commands: the device still takes it if it answers one of its last
+    # two states, hardware.node.runtime).
     missed_deadlines: int = 0
+    late_commands: int = 0
     # Commands clipped to the command schema's ranges (a law's output out of range).
     u_c_clipped: int = 0
     # Histograms, not sample lists: no garbage and no sorting inside the loop's process.
@@ -77,6 +82,7 @@ class LoopStats:
             "frames": self.frames,
             "commands": self.commands,
             "missed_deadlines": self.missed_deadlines,
+            "late_commands": self.late_commands,
             "u_c_clipped": self.u_c_clipped,
             "period_error_p50_s": self.period_error.percentile_s(50),
             "period_error_p99_s": self.period_error.percentile_s(99),
@@ -366,4 +372,5 @@ class SessionRunner:
         self.stats.commands += 1
         if latency_s > self.command_window_s:
             self.stats.missed_deadlines += 1
+            self.stats.late_commands += 1
         self.telemetry.append(row)

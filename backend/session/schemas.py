@@ -172,6 +172,7 @@ class SessionStats(BaseModel):
     frames: int
     commands: int
     missed_deadlines: int
+    late_commands: int = 0  # of the missed deadlines: commands sent after the command window
     u_c_clipped: int
     period_error_p50_s: float | None
     period_error_p99_s: float | None

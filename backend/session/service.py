@@ -163,6 +163,7 @@ def _stats(stats: dict) -> SessionStats:
         frames=stats.get("frames", 0),
         commands=stats.get("commands", 0),
         missed_deadlines=stats.get("missed_deadlines", 0),
+        late_commands=stats.get("late_commands", 0),
         u_c_clipped=stats.get("u_c_clipped", 0),
         period_error_p50_s=stats.get("period_error_p50_s"),
         period_error_p99_s=stats.get("period_error_p99_s"),

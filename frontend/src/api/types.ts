@@ -88,6 +88,7 @@ export type RejectReason = (typeof REJECT_REASONS)[number];
 export interface SessionStats {
   frames: number;
   missed_deadlines: number;
+  late_commands?: number;
   period_error_p99_s: number | null;
   rejected: Record<RejectReason, number>;
 }

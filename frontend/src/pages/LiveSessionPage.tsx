@@ -113,6 +113,10 @@ function Counters({ session }: { session: SessionRead | null }) {
         ))}
         <dt>Missed deadlines</dt>
         <dd data-testid="counter-missed">{s?.missed_deadlines ?? '—'}</dd>
+        <dt className="sub">· late commands</dt>
+        <dd className="sub" data-testid="counter-late">
+          {s?.late_commands ?? '—'}
+        </dd>
         <dt>Loop period error p99 [ms]</dt>
         <dd data-testid="counter-p99">{formatMs(s?.period_error_p99_s)}</dd>
       </dl>
