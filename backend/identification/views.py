@@ -17,7 +17,9 @@ excitation the patient's limits would clip) → 202 with the ``running`` row
 (``source`` ``"device"``, its ``session_ids`` as they start).
 ``POST /api/identifications/{identification_id}/stop``  stop a device run at whatever
 step it is (exciting, waiting for a pose, between configurations, fitting): it fails
-with "stopped by <user> ..." and keeps its sessions.
+with "stopped by <user> ..." and keeps its sessions. It and ``.../confirm-pose`` work
+on any backend of the site: the one that runs the run is asked over Zenoh
+(:mod:`backend.identification.remote`).
 ``GET  /api/patients/{patient_id}/identifications``  the history (trend view).
 ``GET  /api/identifications/{identification_id}``    one, with the fit's traces
 (and ``progress`` while it runs: record k of n, stage, live samples).
@@ -46,6 +48,7 @@ from backend.compute import ComputePool, ComputeUnavailable
 from backend.identification.jobs import progress_queue, registry_of, relay
 from backend.identification.models import Identification
 from backend.identification.records import RecordError, parse_configuration
+from backend.identification.remote import RunControl, ask_run
 from backend.identification.rig import (
     DEFAULT_FIRST_CONFIGURATION,
     DEFAULT_RECORDS,
@@ -380,7 +383,63 @@ async def device_run_route(
     task.add_done_callback(app.state.background_tasks.discard)
     task.add_done_callback(lambda _t, device_id=spec.device_id: runs.pop(device_id, None))
     task.add_done_callback(lambda _t, rid=row.id: stops.pop(rid, None))
+    # Its stop and pose confirmation from any backend of the site (behind one origin, the
+    # therapist's next request may reach another): backend.identification.remote.
+    control = RunControl(app.state.zenoh, site=app.state.settings.site, identification_id=row.id,
+                         loop=asyncio.get_running_loop(), handle=lambda request, rid=row.id: _take_remote(app, rid, request))
+    task.add_done_callback(lambda _t: control.close())
     return _read(row, traces=False, progress=registry.get(row.id))
+
+
+async def _take_remote(app, identification_id: int, request: dict) -> dict:
+    """A stop or a pose confirmation that another backend of the site sent to this run (its user checked there)."""
+    if request["type"] == "stop":
+        ok = _request_stop(app, identification_id, request["reason"])
+        return {"ok": True} if ok else {"ok": False, "status": 409, "error": NOTHING_TO_STOP}
+    ok = _confirm(app, identification_id)
+    return {"ok": True} if ok else {"ok": False, "status": 409, "error": NOT_WAITING_FOR_POSE}
+
+
+NOTHING_TO_STOP = "this identification is not a device run in progress: there is nothing to stop"
+NOT_WAITING_FOR_POSE = "this identification is not waiting for a pose to be confirmed"
+
+
+def _request_stop(app, identification_id: int, reason: str) -> bool:
+    """Stop this backend's device run ``identification_id`` (in the event loop's thread); False if it runs none."""
+    stop = _stops(app).get(identification_id)
+    if stop is None:
+        return False
+    if stop.request(reason):  # the supervision waits on it in this thread
+        registry_of(app).update(identification_id, {"stopping": stop.reason})
+    return True
+
+
+def _confirm(app, identification_id: int) -> bool:
+    """Confirm the pose this backend's device run waits for (in the event loop's thread); False if none waits."""
+    registry = registry_of(app)
+    waiting = _confirms(app).get(identification_id)
+    progress = registry.get(identification_id)
+    if waiting is None or progress is None or progress.get("stage") != "confirm-pose":
+        return False
+    waiting.set()
+    registry.update(identification_id, {"stage": "setting-up"})
+    return True
+
+
+async def _ask_running_backend(app, identification_id: int, request: dict) -> dict | None:
+    """Ask the backend of this site that runs the device run (not this one); its answer, None if none."""
+    return await asyncio.to_thread(ask_run, app.state.zenoh, site=app.state.settings.site,
+                                   identification_id=identification_id, request=request)
+
+
+async def _wait_ended(db: Session, row: Identification, timeout_s: float) -> None:
+    """Wait until the run another backend runs has stored its end (at most ``timeout_s``)."""
+    deadline = asyncio.get_running_loop().time() + timeout_s
+    while asyncio.get_running_loop().time() < deadline:
+        await asyncio.to_thread(db.refresh, row)
+        if row.status != "running":
+            return
+        await asyncio.sleep(0.1)
 
 
 def _runs_by_device(app) -> dict:
@@ -418,21 +477,25 @@ async def confirm_pose_route(identification_id: PathId, request: Request, db: Se
         row = db.get(Identification, identification_id)
         if row is None:
             raise HTTPException(404, "unknown identification")
-        patient = _patient(db, user, row.patient_id, treat=True)
-        progress = registry.get(identification_id)
-        if progress is None or progress.get("stage") != "confirm-pose":
-            raise HTTPException(409, "this identification is not waiting for a pose to be confirmed")
-        record(db, action="patient.identification.confirm_pose", actor=user, target_type="identification",
-               target_id=row.id, patient_id=patient.id, ip=client_ip(request))
+        _patient(db, user, row.patient_id, treat=True)
         return row
 
     row = await asyncio.to_thread(check)
-    waiting = _confirms(request.app).get(identification_id)
-    if waiting is None:
-        raise HTTPException(409, "this identification is not waiting for a pose to be confirmed")
-    waiting.set()  # in the event loop's thread, as the run's supervision waits on it
-    registry.update(identification_id, {"stage": "setting-up"})
-    return _read(row, traces=False, progress=registry.get(identification_id))
+    # In the event loop's thread, as the run's supervision waits on it; or at the backend that runs it.
+    if identification_id in _stops(request.app):
+        if not _confirm(request.app, identification_id):
+            raise HTTPException(409, NOT_WAITING_FOR_POSE)
+    else:
+        answer = await _ask_running_backend(request.app, identification_id, {"type": "confirm"}) if row.status == "running" else None
+        if answer is None or not answer.get("ok"):
+            raise HTTPException(409, (answer or {}).get("error") or NOT_WAITING_FOR_POSE)
+
+    def confirmed() -> IdentificationRead:
+        record(db, action="patient.identification.confirm_pose", actor=user, target_type="identification",
+               target_id=row.id, patient_id=row.patient_id, ip=client_ip(request))
+        return _read(row, traces=False, progress=registry.get(identification_id))
+
+    return await asyncio.to_thread(confirmed)
 
 
 @router.post("/api/identifications/{identification_id}/stop", response_model=IdentificationRead, responses={404: {}, 409: {}})
@@ -456,15 +519,21 @@ async def stop_route(identification_id: PathId, request: Request, db: Session = 
         return row
 
     row = await asyncio.to_thread(check)
+    if row.status != "running":
+        raise HTTPException(409, NOTHING_TO_STOP)
+    reason = f"stopped by {user.username}"
     stop = _stops(request.app).get(identification_id)
-    if stop is None or row.status != "running":
-        raise HTTPException(409, "this identification is not a device run in progress: there is nothing to stop")
-    if stop.request(f"stopped by {user.username}"):  # in the event loop's thread, as the supervision waits on it
-        registry.update(identification_id, {"stopping": stop.reason})
-    try:
-        await asyncio.wait_for(stop.ended.wait(), STOP_WAIT_S)
-    except TimeoutError:
-        pass
+    if stop is not None:  # this backend runs it
+        _request_stop(request.app, identification_id, reason)
+        try:
+            await asyncio.wait_for(stop.ended.wait(), STOP_WAIT_S)
+        except TimeoutError:
+            pass
+    else:  # another backend of the site runs it, or none does any more
+        answer = await _ask_running_backend(request.app, identification_id, {"type": "stop", "reason": reason})
+        if answer is None or not answer.get("ok"):
+            raise HTTPException(409, (answer or {}).get("error") or NOTHING_TO_STOP)
+        await _wait_ended(db, row, STOP_WAIT_S)
 
     def answer() -> IdentificationRead:
         record(db, action="patient.identification.stop", actor=user, target_type="identification", target_id=row.id,

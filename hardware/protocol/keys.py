@@ -15,6 +15,7 @@ __all__ = [
     "devices_wildcard",
     "parse_device_key",
     "session_key",
+    "identification_control_key",
     "validate_name",
 ]
 
@@ -73,6 +74,22 @@ def parse_device_key(key: str) -> tuple[str, str, str]:
 def session_key(site: str, session_id: str, topic: str = "telemetry") -> str:
     """Key of a session topic, e.g. ``rehab/demo/sessions/<id>/telemetry``."""
     return f"rehab/{validate_name(site)}/sessions/{validate_name(session_id)}/{topic}"
+
+
+def identification_control_key(site: str, identification_id: int) -> str:
+    """Key of a device run's ``control`` queryable, declared by the backend that runs it.
+
+    Under the site's session keys (``identification-<id>`` as the name), so the
+    access control that lets a site's backends reach each other's session
+    controls covers it. Within one site only: identification ids are those of
+    the site's shared database, and another site's may be the same number.
+
+    Examples
+    --------
+    >>> identification_control_key("demo", 7)
+    'rehab/demo/sessions/identification-7/control'
+    """
+    return session_key(site, f"identification-{int(identification_id)}", "control")
 
 
 def session_key_any_site(session_id: str, topic: str = "control") -> str:

@@ -6,6 +6,8 @@
 * a therapist on one backend changes the gains of a session the other one runs: the running
   backend checks them as its own (the same region, the same refusal) and the law takes only
   those it let through;
+* a device run (identification) started on one backend is confirmed and stopped through the
+  other (the run's control queryable, backend.identification.remote);
 * a viewer on one backend watches live a session the other one runs (its telemetry and
   status relayed over Zenoh, backend.session.remote_stream), until it ends, and sees a
   gain change made through either backend;
@@ -188,6 +190,49 @@ def test_gains_changed_through_the_other_backend_are_checked_by_the_running_one(
             break
         time.sleep(0.2)
     assert len(changes) == 1 and changes[0]["detail"]["K_ad_N_per_m"] == 8000.0, (r.status_code, changes)
+
+
+def test_a_device_run_is_confirmed_and_stopped_through_the_other_backend(two_backends, rig):
+    a, b = two_backends
+    r = a.client.post(f"/api/patients/{a.patient_id}/identifications/device-run",
+                      json={"device_id": "rig-1", "configurations": [1, 2], "duration_s": 5.0, "confirm_pose": True})
+    assert r.status_code == 202, r.text
+    run_id = r.json()["id"]
+    stop_url, confirm_url = f"/api/identifications/{run_id}/stop", f"/api/identifications/{run_id}/confirm-pose"
+
+    def progress_on_a(ready, timeout_s: float = 60.0) -> dict:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            row = a.client.get(f"/api/identifications/{run_id}", headers={"X-Rehab-Background": "1"}).json()
+            assert row["status"] == "running", row
+            if row["progress"] and ready(row["progress"]):
+                return row["progress"]
+            time.sleep(0.1)
+        raise AssertionError(f"no such progress of run {run_id} within {timeout_s} s")
+
+    progress_on_a(lambda p: p["stage"] == "confirm-pose")
+    # The therapist's next requests reach b (behind one origin): b asks a, which runs the run.
+    confirmed = b.client.post(confirm_url)
+    assert confirmed.status_code == 200, confirmed.text
+    again = b.client.post(confirm_url)
+    assert again.status_code == 409 and "not waiting" in again.json()["detail"], again.text
+    session_id = progress_on_a(lambda p: p["stage"] == "exciting" and p["fraction"] > 0.1)["session_id"]
+    sent = time.monotonic()
+    stopped = b.client.post(stop_url)
+    assert stopped.status_code == 200, stopped.text
+    print(f"device run stopped through the other backend: answered in {time.monotonic() - sent:.2f} s")
+    done = stopped.json()
+    assert done["status"] == "failed", done
+    assert done["error"].startswith("stopped by therapist during configuration 1 (record 1 of 2)"), done["error"]
+    assert b.client.post(stop_url).status_code == 409  # nothing left to stop, on either backend
+    assert a.client.post(stop_url).status_code == 409
+    session = b.client.get(f"/api/sessions/{session_id}").json()
+    assert session["state"] == "stopped" and session["stop_reason"] == "stopped by therapist", session
+    # Audited where the therapist asked, once each.
+    admin = b.login("admin")
+    for action in ("patient.identification.confirm_pose", "patient.identification.stop"):
+        entries = admin.get("/api/audit", params={"action": action}).json()["entries"]
+        assert [e["target_id"] for e in entries].count(str(run_id)) == 1, (action, entries)
 
 
 WATCH_S = 4.0
