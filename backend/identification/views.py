@@ -486,7 +486,8 @@ async def confirm_pose_route(identification_id: PathId, request: Request, db: Se
         if not _confirm(request.app, identification_id):
             raise HTTPException(409, NOT_WAITING_FOR_POSE)
     else:
-        answer = await _ask_running_backend(request.app, identification_id, {"type": "confirm"}) if row.status == "running" else None
+        remote = row.status == "running" and row.source == "device"
+        answer = await _ask_running_backend(request.app, identification_id, {"type": "confirm"}) if remote else None
         if answer is None or not answer.get("ok"):
             raise HTTPException(409, (answer or {}).get("error") or NOT_WAITING_FOR_POSE)
 
@@ -519,7 +520,7 @@ async def stop_route(identification_id: PathId, request: Request, db: Session = 
         return row
 
     row = await asyncio.to_thread(check)
-    if row.status != "running":
+    if row.status != "running" or row.source != "device":
         raise HTTPException(409, NOTHING_TO_STOP)
     reason = f"stopped by {user.username}"
     stop = _stops(request.app).get(identification_id)
