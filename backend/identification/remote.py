@@ -1,18 +1,21 @@
-"""A device run's controls over Zenoh: stop and pose confirmation from any backend of its site.
+"""A device run's controls over Zenoh: stop, pose confirmation and progress from any backend of its site.
 
 A device run is supervised by the backend that started it: an asyncio task in
 its event loop (:func:`backend.identification.device_run.supervise`), with its
 stop handle and pose-confirmation event in that process's memory. Behind one
 origin with several backends (``deploy/README.md``), the therapist's next
-request, a stop or "the leg is set", may reach another backend. So the backend
+request, a stop, "the leg is set" or a poll of the run's progress, may reach
+another backend. So the backend
 that runs a device run declares its ``control`` queryable for as long as it
 runs (:func:`hardware.protocol.keys.identification_control_key`), and the
 routes of the other backends ask it there (:func:`ask_run`), as a session's
 stop reaches its worker (:mod:`backend.session.worker`).
 
-Requests: ``{"type": "stop", "reason": "stopped by <user>"}`` and
-``{"type": "confirm"}``. Answers: ``{"ok": true}``, or ``{"ok": false,
-"status": 409, "error": ...}``. The asking backend has checked that its user
+Requests: ``{"type": "stop", "reason": "stopped by <user>"}``,
+``{"type": "confirm"}`` and ``{"type": "progress"}`` (record k of n, stage,
+live samples: what the row shows while the run lasts). Answers: ``{"ok":
+true}`` (with ``progress`` for the last), or ``{"ok": false, "status": 409,
+"error": ...}``. The asking backend has checked that its user
 may (the records are shared) and writes the audit entry; the running one acts
 as if its own route had been called.
 """
@@ -33,7 +36,7 @@ __all__ = ["RunControl", "ask_run", "REQUEST_TYPES", "ANSWER_TIMEOUT_S"]
 
 log = logging.getLogger(__name__)
 
-REQUEST_TYPES = ("stop", "confirm")
+REQUEST_TYPES = ("stop", "confirm", "progress")
 #: How long the asking backend waits for the running one's answer [s] (its event loop takes the request).
 ANSWER_TIMEOUT_S = 3.0
 #: A stop's reason is a short sentence ("stopped by <user>"); nothing longer is taken.
@@ -61,7 +64,7 @@ def parse_request(payload: bytes) -> dict | None:
         if not isinstance(reason, str) or not reason:
             return None
         return {"type": "stop", "reason": reason[:MAX_REASON_CHARS]}
-    return {"type": "confirm"}
+    return {"type": request["type"]}
 
 
 class RunControl:

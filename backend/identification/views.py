@@ -17,9 +17,9 @@ excitation the patient's limits would clip) → 202 with the ``running`` row
 (``source`` ``"device"``, its ``session_ids`` as they start).
 ``POST /api/identifications/{identification_id}/stop``  stop a device run at whatever
 step it is (exciting, waiting for a pose, between configurations, fitting): it fails
-with "stopped by <user> ..." and keeps its sessions. It and ``.../confirm-pose`` work
-on any backend of the site: the one that runs the run is asked over Zenoh
-(:mod:`backend.identification.remote`).
+with "stopped by <user> ..." and keeps its sessions. It, ``.../confirm-pose`` and a
+device run's progress on its row work on any backend of the site: the one that runs
+the run is asked over Zenoh (:mod:`backend.identification.remote`).
 ``GET  /api/patients/{patient_id}/identifications``  the history (trend view).
 ``GET  /api/identifications/{identification_id}``    one, with the fit's traces
 (and ``progress`` while it runs: record k of n, stage, live samples).
@@ -392,7 +392,10 @@ async def device_run_route(
 
 
 async def _take_remote(app, identification_id: int, request: dict) -> dict:
-    """A stop or a pose confirmation that another backend of the site sent to this run (its user checked there)."""
+    """A stop, a pose confirmation or a progress poll that another backend of the site sent to this run
+    (its user checked there)."""
+    if request["type"] == "progress":
+        return {"ok": True, "progress": registry_of(app).get(identification_id)}
     if request["type"] == "stop":
         ok = _request_stop(app, identification_id, request["reason"])
         return {"ok": True} if ok else {"ok": False, "status": 409, "error": NOTHING_TO_STOP}
@@ -400,6 +403,8 @@ async def _take_remote(app, identification_id: int, request: dict) -> dict:
     return {"ok": True} if ok else {"ok": False, "status": 409, "error": NOT_WAITING_FOR_POSE}
 
 
+#: How long a poll of another backend's device run waits for its progress [s].
+PROGRESS_ASK_S = 1.0
 NOTHING_TO_STOP = "this identification is not a device run in progress: there is nothing to stop"
 NOT_WAITING_FOR_POSE = "this identification is not waiting for a pose to be confirmed"
 
@@ -607,6 +612,13 @@ def read_route(identification_id: PathId, request: Request, db: Session = Depend
     if row is None:
         raise HTTPException(404, "unknown identification")
     _patient(db, user, row.patient_id)  # 404 too when the patient is not the user's to see
+    if progress is None and row.status == "running" and row.source == "device":
+        # A device run of another backend of the site (behind one origin, polls reach either).
+        answer = ask_run(request.app.state.zenoh, site=request.app.state.settings.site, identification_id=row.id,
+                         request={"type": "progress"}, timeout_s=PROGRESS_ASK_S)
+        progress = answer.get("progress") if answer and answer.get("ok") else None
+        if progress is None:
+            db.refresh(row)  # it may have ended since the row was read
     found = _read(row, traces=True, progress=progress)
     record(db, action="patient.identification.read", actor=user, target_type="identification", target_id=row.id,
            patient_id=row.patient_id, ip=client_ip(request))

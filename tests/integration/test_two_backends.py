@@ -6,8 +6,8 @@
 * a therapist on one backend changes the gains of a session the other one runs: the running
   backend checks them as its own (the same region, the same refusal) and the law takes only
   those it let through;
-* a device run (identification) started on one backend is confirmed and stopped through the
-  other (the run's control queryable, backend.identification.remote);
+* a device run (identification) started on one backend shows its progress, is confirmed and
+  is stopped through the other (the run's control queryable, backend.identification.remote);
 * a viewer on one backend watches live a session the other one runs (its telemetry and
   status relayed over Zenoh, backend.session.remote_stream), until it ends, and sees a
   gain change made through either backend;
@@ -211,12 +211,17 @@ def test_a_device_run_is_confirmed_and_stopped_through_the_other_backend(two_bac
         raise AssertionError(f"no such progress of run {run_id} within {timeout_s} s")
 
     progress_on_a(lambda p: p["stage"] == "confirm-pose")
-    # The therapist's next requests reach b (behind one origin): b asks a, which runs the run.
+    # The therapist's next requests reach b (behind one origin): b asks a, which runs the run,
+    # for its progress too (what the page polls).
+    on_b = b.client.get(f"/api/identifications/{run_id}", headers={"X-Rehab-Background": "1"}).json()
+    assert on_b["status"] == "running" and on_b["progress"]["stage"] == "confirm-pose", on_b
     confirmed = b.client.post(confirm_url)
     assert confirmed.status_code == 200, confirmed.text
     again = b.client.post(confirm_url)
     assert again.status_code == 409 and "not waiting" in again.json()["detail"], again.text
     session_id = progress_on_a(lambda p: p["stage"] == "exciting" and p["fraction"] > 0.1)["session_id"]
+    on_b = b.client.get(f"/api/identifications/{run_id}", headers={"X-Rehab-Background": "1"}).json()
+    assert on_b["progress"]["session_id"] == session_id and on_b["progress"]["records"] == 2, on_b
     sent = time.monotonic()
     stopped = b.client.post(stop_url)
     assert stopped.status_code == 200, stopped.text
