@@ -39,12 +39,14 @@ import sys
 import tempfile
 import threading
 import time
+from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
 
 import httpx
 import websockets
 
+from bench import write_result
 from bench.session_loop import BENCH_PASSWORD, create_therapist
 from hardware.realtime import choose_cpu
 
@@ -180,6 +182,35 @@ def _by_cause(windows: list[dict]) -> dict[str, int]:
     return total
 
 
+@dataclass
+class _Windows:
+    """The running sessions' misses inside one kind of window: every start, or every stop."""
+
+    misses: int = 0
+    exposure_s: float = 0.0  # session-seconds of running sessions inside the windows
+    detail: list[dict] = field(default_factory=list)
+
+    def measure(self, client: httpx.Client, running: list[str], action, *, label: dict, t0: float):
+        """Run ``action()`` as one window over the ``running`` sessions; return what it returned.
+
+        The window lasts from the action to :data:`STATUS_CATCH_UP_S` after it, so
+        that the workers' reports of its misses have come in.
+        """
+        before = _missed(client, running)
+        window_start = time.monotonic()
+        result = action()
+        time.sleep(STATUS_CATCH_UP_S)
+        after = _missed(client, running)
+        # The misses in these session-seconds are set against the same sessions' rate
+        # outside any start or stop.
+        self.exposure_s += (time.monotonic() - window_start) * len(running)
+        missed = _window_misses(before, after)
+        if missed:
+            self.misses += sum(m["missed"] for m in missed.values())
+            self.detail.append({**label, "t_s": round(time.monotonic() - t0, 1), "misses": missed})
+        return result
+
+
 def run(*, duration_s: float, per_kind: int, viewers: int, rotate_s: float, hogs: int, logs: Path | None = None,
         spare_workers: int = 1, spare_recorders: int = 1, log=print) -> dict:
     """Run the soak and return its figures (see the module's text)."""
@@ -212,13 +243,8 @@ def run(*, duration_s: float, per_kind: int, viewers: int, rotate_s: float, hogs
     client = httpx.Client(base_url=f"http://127.0.0.1:{http_port}", timeout=60)
     viewer_pool = None
     sessions: list[dict] = []  # {"id", "kind", "device_id", "live"}
-    start_misses = 0
-    start_exposure_s = 0.0
+    starts, stops = _Windows(), _Windows()
     start_durations_s: list[float] = []  # POST /api/sessions, request to answer
-    start_misses_by: list[dict] = []
-    stop_misses = 0
-    stop_exposure_s = 0.0
-    stop_misses_by: list[dict] = []
     refused: list[str] = []
     try:
         deadline = time.monotonic() + 60
@@ -251,38 +277,20 @@ def run(*, duration_s: float, per_kind: int, viewers: int, rotate_s: float, hogs
 
         def stop(session: dict) -> None:
             # A stop's window, as a start's (below): the running sessions' misses while one ends.
-            nonlocal stop_misses, stop_exposure_s
             running = [s["id"] for s in sessions if s.get("live") and s is not session]
-            before = _missed(client, running)
-            window_start = time.monotonic()
-            client.post(f"/api/sessions/{session['id']}/stop")
+            stops.measure(client, running, lambda: client.post(f"/api/sessions/{session['id']}/stop"),
+                          label={"stopping": session["device_id"]}, t0=t0)
             session["live"] = False
-            time.sleep(STATUS_CATCH_UP_S)
-            after = _missed(client, running)
-            stop_exposure_s += (time.monotonic() - window_start) * len(running)
-            missed = _window_misses(before, after)
-            if missed:
-                stop_misses += sum(m["missed"] for m in missed.values())
-                stop_misses_by.append({"stopping": session["device_id"], "t_s": round(time.monotonic() - t0, 1),
-                                       "misses": missed})
+
+        def post_start(kind: str, device_id: str) -> httpx.Response:
+            sent = time.monotonic()
+            r = client.post("/api/sessions", json=session_body(kind, device_id, patient_id))
+            start_durations_s.append(time.monotonic() - sent)
+            return r
 
         def start(kind: str, device_id: str) -> None:
-            nonlocal start_misses, start_exposure_s
             running = [s["id"] for s in sessions if s.get("live")]
-            before = _missed(client, running)
-            window_start = time.monotonic()
-            r = client.post("/api/sessions", json=session_body(kind, device_id, patient_id))
-            start_durations_s.append(time.monotonic() - window_start)
-            time.sleep(STATUS_CATCH_UP_S)
-            after = _missed(client, running)
-            # Session-seconds of running sessions inside this start's window: the misses in
-            # them are set against the same sessions' rate outside any start or stop.
-            start_exposure_s += (time.monotonic() - window_start) * len(running)
-            missed = _window_misses(before, after)
-            if missed:
-                start_misses += sum(m["missed"] for m in missed.values())
-                start_misses_by.append({"starting": device_id, "t_s": round(time.monotonic() - t0, 1),
-                                        "misses": missed})
+            r = starts.measure(client, running, lambda: post_start(kind, device_id), label={"starting": device_id}, t0=t0)
             if r.status_code != 201:
                 refused.append(f"{device_id}: {r.status_code} {r.text[:200]}")
                 log(f"{time.monotonic() - t0:7.1f} s  start on {device_id} refused: {r.status_code} {r.text[:200]}")
@@ -363,7 +371,7 @@ def run(*, duration_s: float, per_kind: int, viewers: int, rotate_s: float, hogs
     frames = sum(k["frames"] for k in per_kind_out.values())
     missed = sum(k["missed_deadlines"] for k in per_kind_out.values())
     session_s = sum(k["frames"] * k["period_ms"] / 1e3 for k in per_kind_out.values())
-    outside_s = max(1e-9, session_s - start_exposure_s - stop_exposure_s)
+    outside_s = max(1e-9, session_s - starts.exposure_s - stops.exposure_s)
     steal_share = (steal1[0] - steal0[0]) / max(1, steal1[1] - steal0[1])
     result = {
         "benchmark": "clinic_soak",
@@ -382,24 +390,24 @@ def run(*, duration_s: float, per_kind: int, viewers: int, rotate_s: float, hogs
         "faults": faulted,
         "refused_starts": refused,
         "missed_share_percent": round(100.0 * missed / max(1, frames), 4),
-        "missed_during_other_starts": start_misses,
-        "missed_during_other_starts_by_cause": _by_cause(start_misses_by),
-        "missed_during_other_starts_detail": start_misses_by,
+        "missed_during_other_starts": starts.misses,
+        "missed_during_other_starts_by_cause": _by_cause(starts.detail),
+        "missed_during_other_starts_detail": starts.detail,
         # Does a start cost running sessions deadlines? Their miss rate inside start windows
         # against outside them (the machine's own stalls make the second non-zero).
         "start_s": {
             "p50": round(statistics.median(start_durations_s), 2) if start_durations_s else None,
             "max": round(max(start_durations_s), 2) if start_durations_s else None,
         },
-        "missed_during_other_stops": stop_misses,
-        "missed_during_other_stops_by_cause": _by_cause(stop_misses_by),
-        "missed_during_other_stops_detail": stop_misses_by,
+        "missed_during_other_stops": stops.misses,
+        "missed_during_other_stops_by_cause": _by_cause(stops.detail),
+        "missed_during_other_stops_detail": stops.detail,
         "missed_per_session_minute": {
-            "during_other_starts": round(60.0 * start_misses / max(1e-9, start_exposure_s), 3),
-            "during_other_stops": round(60.0 * stop_misses / max(1e-9, stop_exposure_s), 3),
-            "otherwise": round(60.0 * (missed - start_misses - stop_misses) / outside_s, 3),
-            "start_window_session_s": round(start_exposure_s, 1),
-            "stop_window_session_s": round(stop_exposure_s, 1),
+            "during_other_starts": round(60.0 * starts.misses / max(1e-9, starts.exposure_s), 3),
+            "during_other_stops": round(60.0 * stops.misses / max(1e-9, stops.exposure_s), 3),
+            "otherwise": round(60.0 * (missed - starts.misses - stops.misses) / outside_s, 3),
+            "start_window_session_s": round(starts.exposure_s, 1),
+            "stop_window_session_s": round(stops.exposure_s, 1),
         },
         "viewer_errors": viewer_pool.errors if viewer_pool else 0,
         "per_kind": per_kind_out,
@@ -410,7 +418,7 @@ def run(*, duration_s: float, per_kind: int, viewers: int, rotate_s: float, hogs
     }
     worst_p99 = max((k["period_error_p99_worst_percent_of_period"] or 0.0) for k in per_kind_out.values())
     result["meets_targets"] = (
-        not faulted and not refused and result["missed_share_percent"] < 0.1 and worst_p99 < 10.0 and start_misses == 0
+        not faulted and not refused and result["missed_share_percent"] < 0.1 and worst_p99 < 10.0 and starts.misses == 0
     )
     return result
 
@@ -435,10 +443,7 @@ def main(argv: list[str] | None = None) -> int:
     result = run(duration_s=args.duration_s, per_kind=args.per_kind, viewers=args.viewers, rotate_s=args.rotate_s,
                  hogs=args.hogs, logs=args.logs, spare_workers=args.spare_workers,
                  spare_recorders=args.spare_recorders)
-    text = json.dumps(result, indent=2)
-    print(text)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(text + "\n")
+    write_result(result, args.out)
     return 0
 
 

@@ -76,6 +76,8 @@ from pathlib import Path
 import httpx
 import websockets
 
+from bench import write_result
+
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "bench" / "results"
 START_TIMEOUT_S = 300.0  # the demo on a busy 2-core VM: tens of seconds, generous here
@@ -537,10 +539,7 @@ def main(argv: list[str] | None = None) -> int:
     # Killed (SIGTERM), still stop the demo and everything it started.
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     result = run(phase_s=args.phase_s, viewers=args.viewers, device=args.device, keep_dir=args.keep_dir)
-    text = json.dumps(result, indent=2)
-    print(text)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(text + "\n")
+    write_result(result, args.out)
     return 0
 
 
