@@ -124,6 +124,9 @@ class Session:
     calibration_id: int | None = None  # cable robot: the tau_m calibration in use (None: not calibrated)
     started_at: datetime = field(default_factory=utcnow)
     stopped_at: datetime | None = None
+    # One gain change at a time (a local PATCH and one from another backend may meet):
+    # the law, the spec and the row then see the changes in the same order.
+    gains_lock: threading.Lock = field(default_factory=threading.Lock, repr=False, compare=False)
 
     def read(self) -> SessionRead:
         """The session as the API shows it, from the worker's latest status."""
@@ -596,6 +599,10 @@ class SessionManager:
             not take or outside its region (the rig's robust region, the knee's eq. 36).
         """
         session = self.get(session_id=session_id)
+        with session.gains_lock:
+            return self._change_gains(session, gains)
+
+    def _change_gains(self, session: Session, gains: PneumaticGains | KneeAssistChange) -> Session:
         kind = KINDS[session.device_kind]
         if kind.check_live_gains is None:
             raise SessionError(422, f"{kind.label} takes no live gain change")
