@@ -31,6 +31,12 @@ __all__ = ["Plant", "SimulatedPneumaticRig", "SimulatedKneeExo", "SimulatedCable
 CABLE_PERIOD_S = 0.01
 #: A relax hint the next session has not used by then is dropped (device time, s).
 RELAX_HINT_TTL_S = 30.0
+#: The effort patient eases into a session's motion over this time [s] (one cycle of eq. 43).
+#: Eqs. 46-49 start at the reference torque that holds a leg at rest at full extension; a
+#: session in a clinic's rotation starts with the leg still moving from the last one, and
+#: that step of torque (about 5 N m at the knee in one period) threw the knee into
+#: hyperextension within 0.12 s, past the session's range check. A choice: people ease in.
+CABLE_EFFORT_EASE_IN_S = 2.0
 #: Safe state longer than this between commands is a new session, not a watchdog blip (device time, s):
 #: the knee's contraction hint ends there, whatever is left of it.
 CONTRACTION_SESSION_GAP_S = 1.0
@@ -445,7 +451,7 @@ class SimulatedCableRobot:
                 until, self._relax_until_s = self._relax_until_s, None
                 self._relaxed_session = until is not None and self.sim.t_s <= until
                 if not self._relaxed_session:
-                    self.sim.start_patient_effort()
+                    self.sim.start_patient_effort(ease_in_s=CABLE_EFFORT_EASE_IN_S)
             else:
                 self._relaxed_session = False
                 self.sim.relax_patient()

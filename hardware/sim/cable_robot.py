@@ -26,7 +26,9 @@ Physics:
   [0.9, 1.1] x the reference torque. The reference torque is, by default, the
   torque that moves the relaxed leg along the reference motion of eq. 43
   (inverse dynamics minus tau_m); the paper records it from a passive-mode
-  run, which :class:`PatientEffort` accepts as an array.
+  run, which :class:`PatientEffort` accepts as an array. It can ease in
+  (``ease_in_s``: its torque rising from 0), as the device node's patient does
+  (:data:`hardware.node.plant.CABLE_EFFORT_EASE_IN_S`).
 
 Safe state (``apply(None)``): every drive ramps its tension towards
 ``safe_tension_N`` by at most ``safe_ramp_N_per_period``, so the cables stay
@@ -187,6 +189,10 @@ class PatientEffort:
     model : PatientEffortModel
     periodic_steps : int, optional
         Length of the repeating tail (default: all samples).
+    ease_in_steps : int, optional
+        Periods over which the torque handed out rises linearly from 0 to eqs. 46-49's
+        (default 0: none, the paper's patient, who starts at rest where tau_r(0) holds
+        the leg). Eqs. 46-49 themselves run on unscaled.
 
     Examples
     --------
@@ -196,7 +202,7 @@ class PatientEffort:
     """
 
     def __init__(self, reference_torque_Nm, period_s: float, rng: np.random.Generator,
-                 model: PatientEffortModel | None = None, periodic_steps: int | None = None):
+                 model: PatientEffortModel | None = None, periodic_steps: int | None = None, ease_in_steps: int = 0):
         ref = np.asarray(reference_torque_Nm, dtype=float)
         if ref.ndim != 2 or ref.shape[1] != 2 or ref.shape[0] < 1 or not np.all(np.isfinite(ref)):
             raise ValueError("reference_torque_Nm must be a finite (n, 2) array with n >= 1")
@@ -207,6 +213,9 @@ class PatientEffort:
         self.period_s = period_s
         self.model = model or PatientEffortModel()
         self.rng = rng
+        if int(ease_in_steps) != ease_in_steps or ease_in_steps < 0:
+            raise ValueError("ease_in_steps must be a whole number >= 0")
+        self.ease_in_steps = int(ease_in_steps)
         self.k = 0
         self.tau = [0.0, 0.0]  # eq. 42: tau = 0 before the start
         self.tau_r_prev = [0.0, 0.0]
@@ -238,7 +247,8 @@ class PatientEffort:
         self.tau = out
         self.tau_r_prev = [r[0], r[1]]
         self.k += 1
-        return out[0], out[1]
+        share = min(1.0, self.k / self.ease_in_steps) if self.ease_in_steps else 1.0
+        return share * out[0], share * out[1]
 
 
 class CableRobotSimulator:
@@ -307,18 +317,20 @@ class CableRobotSimulator:
         self.patient = None
 
     def start_patient_effort(self, reference_torque_Nm=None, model: PatientEffortModel | None = None,
-                             motion: ReferenceMotion | None = None) -> PatientEffort:
+                             motion: ReferenceMotion | None = None, ease_in_s: float = 0.0) -> PatientEffort:
         """The patient starts moving along the reference motion (eqs. 46-49) from now.
 
         ``reference_torque_Nm`` defaults to one period of :func:`reference_torque_Nm`
-        for this leg (the true one), repeated.
+        for this leg (the true one), repeated. ``ease_in_s`` (default 0, the paper's
+        patient) lets the torque rise from 0 over that time (:class:`PatientEffort`).
         """
         c = self.config
         if reference_torque_Nm is None:
             motion = motion or ReferenceMotion()
             n = max(1, round(motion.period_s / c.period_s))
             reference_torque_Nm = reference_torque_Nm_for(self.leg, c, motion, n)
-        self.patient = PatientEffort(reference_torque_Nm, c.period_s, self._rng, model)
+        self.patient = PatientEffort(reference_torque_Nm, c.period_s, self._rng, model,
+                                     ease_in_steps=round(ease_in_s / c.period_s))
         return self.patient
 
     # -- plant interface ----------------------------------------------------------------

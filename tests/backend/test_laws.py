@@ -83,3 +83,31 @@ def test_cable_settings_carry_the_impedance_and_a_range_inside_the_patients():
         cable_law_spec(mode="active-resistive", settings=wide, device_info=plant.info(), patient_limits=default_limits())
     with pytest.raises(ValueError, match="low < high"):
         CableSettings(hip_rom_deg=(60.0, 10.0))
+
+
+
+def test_a_cable_session_started_on_a_moving_leg_does_not_throw_the_knee_past_full_extension():
+    """A clinic's rotation: one session stops, the next starts 0.3 s later with the leg still moving.
+
+    The effort patient used to start at eqs. 46-49's full reference torque in one period,
+    which holds a leg at rest at full extension; on this leg it threw the knee to -5.4 deg
+    within 0.12 s (the session faults past -5.7 deg). It now eases in
+    (``hardware.node.plant.CABLE_EFFORT_EASE_IN_S``).
+    """
+    plant = make_plant("cable", period_s=0.01, seed=0)
+    spec = cable_law_spec(mode="active-resistive", settings=CableSettings(), device_info=plant.info(),
+                          patient_limits=default_limits())
+    _run(spec.build(0.01), plant, 0.01, 2050)  # the first session: 20.5 s, stopped mid-motion
+    for _ in range(30):  # 0.3 s in the safe state
+        plant.write(None)
+        plant.advance(0.01)
+    law = spec.build(0.01)
+    knee_min_rad = math.inf
+    for i in range(100):  # the next session's first second (a LawFault here fails the test)
+        values = plant.read()
+        knee_min_rad = min(knee_min_rad, values[2])
+        command, _row = law.control(values, i * 0.01)
+        plant.write(command)
+        plant.advance(0.01)
+    print(f"knee minimum in the second session's first second: {math.degrees(knee_min_rad):.2f} deg")
+    assert knee_min_rad > math.radians(-1.0)

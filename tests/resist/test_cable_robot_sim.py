@@ -180,3 +180,15 @@ def test_knee_reference_torque_changes_sign_twice_per_cycle_the_hips_never(innat
     assert knee.size == 20
     np.testing.assert_allclose(0.01 * knee[:2], [0.49, 1.40], atol=0.011)
     assert 0.10 < np.mean(np.abs(tau_r[:, 1]) < 0.25) < 0.13
+
+
+def test_patient_effort_eases_in_without_changing_eqs_46_to_49():
+    ref = np.tile([[4.0, -2.0]], (50, 1))
+    plain = PatientEffort(ref, 0.01, np.random.default_rng(5))
+    eased = PatientEffort(ref, 0.01, np.random.default_rng(5), ease_in_steps=4)
+    for k in range(1, 8):
+        a, b = plain.next(), eased.next()
+        share = min(1.0, k / 4)
+        assert b == pytest.approx((share * a[0], share * a[1]))
+    with pytest.raises(ValueError, match="ease_in_steps"):
+        PatientEffort(ref, 0.01, np.random.default_rng(5), ease_in_steps=-1)
