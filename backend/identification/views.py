@@ -18,8 +18,8 @@ excitation the patient's limits would clip) → 202 with the ``running`` row
 ``POST /api/identifications/{identification_id}/stop``  stop a device run at whatever
 step it is (exciting, waiting for a pose, between configurations, fitting): it fails
 with "stopped by <user> ..." and keeps its sessions. It, ``.../confirm-pose`` and a
-device run's progress on its row work on any backend of the site: the one that runs
-the run is asked over Zenoh (:mod:`backend.identification.remote`).
+device run's progress (on its row and in the history) work on any backend of the
+site: the one that runs the run is asked over Zenoh (:mod:`backend.identification.remote`).
 ``GET  /api/patients/{patient_id}/identifications``  the history (trend view).
 ``GET  /api/identifications/{identification_id}``    one, with the fit's traces
 (and ``progress`` while it runs: record k of n, stage, live samples).
@@ -431,6 +431,23 @@ def _confirm(app, identification_id: int) -> bool:
     return True
 
 
+def _remote_progress(app, db: Session, row: Identification) -> dict | None:
+    """The progress of ``row`` when another backend of the site runs it as a device run, else None.
+
+    Behind one origin a page's reads reach any backend, so one that does not run the run
+    asks the one that does. Without an answer the row is read again: the run may have
+    ended since (then it is no longer ``running``, and no progress is wanted).
+    """
+    if row.status != "running" or row.source != "device":
+        return None
+    answer = ask_run(app.state.zenoh, site=app.state.settings.site, identification_id=row.id,
+                     request={"type": "progress"}, timeout_s=PROGRESS_ASK_S)
+    progress = answer.get("progress") if answer and answer.get("ok") else None
+    if progress is None:
+        db.refresh(row)
+    return progress
+
+
 async def _ask_running_backend(app, identification_id: int, request: dict) -> dict | None:
     """Ask the backend of this site that runs the device run (not this one); its answer, None if none."""
     return await asyncio.to_thread(ask_run, app.state.zenoh, site=app.state.settings.site,
@@ -557,7 +574,12 @@ def list_route(patient_id: PathId, request: Request, db: Session = Depends(get_d
     # Progress before the rows: a run ends by committing its row, then dropping its
     # progress, so a row read after its progress is never "running" without one.
     progress = registry.snapshot()
-    rows = [_read(row, traces=False, progress=progress.get(row.id)) for row in history(db, patient_id=patient.id)]
+    rows = []
+    for row in history(db, patient_id=patient.id):
+        found = progress.get(row.id)
+        if found is None:
+            found = _remote_progress(request.app, db, row)
+        rows.append(_read(row, traces=False, progress=found))
     record(db, action="patient.identification.read", actor=user, target_type="patient", target_id=patient.id,
            patient_id=patient.id, ip=client_ip(request))
     return rows
@@ -612,13 +634,8 @@ def read_route(identification_id: PathId, request: Request, db: Session = Depend
     if row is None:
         raise HTTPException(404, "unknown identification")
     _patient(db, user, row.patient_id)  # 404 too when the patient is not the user's to see
-    if progress is None and row.status == "running" and row.source == "device":
-        # A device run of another backend of the site (behind one origin, polls reach either).
-        answer = ask_run(request.app.state.zenoh, site=request.app.state.settings.site, identification_id=row.id,
-                         request={"type": "progress"}, timeout_s=PROGRESS_ASK_S)
-        progress = answer.get("progress") if answer and answer.get("ok") else None
-        if progress is None:
-            db.refresh(row)  # it may have ended since the row was read
+    if progress is None:
+        progress = _remote_progress(request.app, db, row)
     found = _read(row, traces=True, progress=progress)
     record(db, action="patient.identification.read", actor=user, target_type="identification", target_id=row.id,
            patient_id=row.patient_id, ip=client_ip(request))

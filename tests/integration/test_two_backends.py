@@ -222,6 +222,10 @@ def test_a_device_run_is_confirmed_and_stopped_through_the_other_backend(two_bac
     session_id = progress_on_a(lambda p: p["stage"] == "exciting" and p["fraction"] > 0.1)["session_id"]
     on_b = b.client.get(f"/api/identifications/{run_id}", headers={"X-Rehab-Background": "1"}).json()
     assert on_b["progress"]["session_id"] == session_id and on_b["progress"]["records"] == 2, on_b
+    # The history list, read on b, carries the run's progress too.
+    listed = b.client.get(f"/api/patients/{a.patient_id}/identifications").json()
+    [listed_run] = [r for r in listed if r["id"] == run_id]
+    assert listed_run["status"] == "running" and listed_run["progress"]["session_id"] == session_id, listed_run
     sent = time.monotonic()
     stopped = b.client.post(stop_url)
     assert stopped.status_code == 200, stopped.text
