@@ -35,8 +35,9 @@ from hardware.plants.cable_leg import ReferenceMotion
 __all__ = ["CableLawSpec", "CableLaw", "MotionThenRest", "RangeError", "cable_law_spec", "session_range", "ROM_MARGIN_RAD"]
 
 #: A joint may pass the patient's range of motion by this much before the session
-#: faults: a resisted motion's tracking error (the knee overshoots full extension
-#: by a few degrees at the end of each resisted cycle); about 6 deg.
+#: faults: a resisted motion's tracking error. The simulated effort patient's knee
+#: overshoots full extension by 1-2 deg at the end of each resisted cycle, 2.9 deg at
+#: worst in 80 sessions in rotation (``tests/backend/test_laws.py``); about 6 deg.
 ROM_MARGIN_RAD = 0.1
 _JOINTS = ("hip", "knee")
 
