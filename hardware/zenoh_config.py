@@ -146,7 +146,7 @@ def tls_client_config(*, connect, ca_certificate: str, certificate: str | None, 
         "mode": "client",
         "connect": {"endpoints": list(connect)},
         "scouting": {"multicast": {"enabled": False}},
-        "transport": {"link": {"tls": tls}},
+        "transport": {"link": {"tls": tls}, "shared_memory": {"enabled": False}},  # see zenoh_config
     }
 
 
@@ -222,6 +222,15 @@ def make_config(
     config = zenoh.Config()
     config.insert_json5("mode", json.dumps(mode))
     config.insert_json5("scouting/multicast/enabled", "false")
+    # Zenoh's shared-memory transport is on by default ("lazy"): the first message over
+    # 3 KB a process sends to a peer on this machine (a device's info reply, a worker's
+    # telemetry batch) makes a runtime thread map and fill a 16 MiB pool, and a receiver
+    # maps the sender's segment and faults it in. That thread inherits a real-time
+    # policy from the Zenoh thread that starts it: a perf sched trace showed a device's
+    # new "app-1" thread at FIFO 45 running 44 ms of page faults during its session's
+    # start, and every other session's frames on that CPU waited behind it. Our frames
+    # are under 200 bytes and batches a few kB: loopback TCP carries them without it.
+    config.insert_json5("transport/shared_memory/enabled", "false")
     if listen is None and mode != "client":
         listen = ["tcp/127.0.0.1:0"]
     if listen is not None:

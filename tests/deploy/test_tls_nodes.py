@@ -172,6 +172,10 @@ def test_device_arguments(files, no_tls_env):
     with pytest.raises(SystemExit, match="private key"):
         device_cli.zenoh_config(_device_args("--tls-ca", files.ca, "--tls-cert", files.certificate))
     assert _get(device_cli.zenoh_config(_device_args()), "mode") == "peer"  # without TLS, as before
+    # No shared-memory transport either way (hardware.zenoh_config: its lazy 16 MiB pool
+    # was filled by a real-time thread during session starts).
+    for node in (config, device_cli.zenoh_config(_device_args())):
+        assert _get(node, "transport/shared_memory/enabled") is False
 
 
 # -- over the network ----------------------------------------------------------------------
