@@ -112,7 +112,10 @@ def promote_zenoh_threads(started_since: set[int] | None = None, priority: int =
     runs each Python callback in a thread of its own, and a device's command
     callback at the normal policy waited behind CPU-bound processes for tens
     of milliseconds. Call it once the session is open and declared; threads
-    Zenoh starts later are started by these and inherit the policy.
+    Zenoh starts later are started by these and inherit the policy, so what
+    such a thread does holds the CPU from every other Zenoh thread of this
+    priority (why the node configs turn Zenoh's shared memory off:
+    :mod:`hardware.zenoh_config`).
 
     Returns
     -------
