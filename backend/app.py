@@ -106,6 +106,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             node_id=node_id(settings.data_dir),
         )
         app.state.settings = settings
+        app.state.node_id = node_id(settings.data_dir)  # this backend among those sharing the database
         app.state.db = db
         app.state.auth_policy = AuthPolicy(
             inactivity_timeout_s=settings.inactivity_timeout_s, absolute_lifetime_s=settings.absolute_lifetime_s
@@ -120,8 +121,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         )
         app.state.viewer3d.start()
         with db.session() as startup:
-            mark_interrupted(startup)
-            mark_orphaned_sessions(startup, node_id(settings.data_dir))
+            mark_interrupted(startup, app.state.node_id)
+            mark_orphaned_sessions(startup, app.state.node_id)
         app.state.background_tasks = set()  # fits in the compute pool, held until they end
         app.state.compute.start()
         # What exists now (the imported stack: numpy, scipy, zenoh, SQLAlchemy,

@@ -34,3 +34,5 @@ class Identification(Base):
     result: Mapped[dict | None] = mapped_column(JSON, nullable=True)
     # A device run's sessions (mode "identification"), in order; None for the other sources.
     session_ids: Mapped[list | None] = mapped_column(JSON, nullable=True)
+    # The backend node that runs it (backend.node_id): several share one database.
+    backend_node: Mapped[str | None] = mapped_column(String(64), nullable=True)

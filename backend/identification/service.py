@@ -145,10 +145,15 @@ def rig_job(plan: dict, subject: dict, progress=None) -> dict:
             "rig": run.to_dict()}
 
 
-def start(db: Session, *, patient: Patient, user_id: int, source: str, configurations: list[str]) -> Identification:
-    """Write the ``running`` row (committed by the caller with its audit entry)."""
+def start(db: Session, *, patient: Patient, user_id: int, source: str, configurations: list[str],
+          backend_node: str | None = None) -> Identification:
+    """Write the ``running`` row (committed by the caller with its audit entry).
+
+    ``backend_node`` is the node id of the backend that runs it (:mod:`backend.node_id`).
+    """
     row = Identification(
-        patient_id=patient.id, created_by=user_id, source=source, status="running", configurations=configurations
+        patient_id=patient.id, created_by=user_id, source=source, status="running", configurations=configurations,
+        backend_node=backend_node,
     )
     db.add(row)
     db.flush()
@@ -189,9 +194,22 @@ def history(db: Session, *, patient_id: int) -> list[Identification]:
     )
 
 
-def mark_interrupted(db: Session) -> int:
-    """At start-up: rows still ``running`` lost their fit with the last process."""
-    rows = list(db.scalars(select(Identification).where(Identification.status == "running")))
+def mark_interrupted(db: Session, node_id: str | None = None) -> int:
+    """At start-up: this node's rows still ``running`` lost their fit (or device run) with its last process.
+
+    Several backends may share the database: only rows of ``node_id`` (and rows from
+    before nodes were recorded) are this backend's; another node's running
+    identification is not touched.
+
+    Returns
+    -------
+    int
+        How many rows were marked ``failed``.
+    """
+    mine = Identification.backend_node.is_(None)
+    if node_id is not None:
+        mine = mine | (Identification.backend_node == node_id)
+    rows = list(db.scalars(select(Identification).where(Identification.status == "running", mine)))
     for row in rows:
         row.status, row.error, row.finished_at = "failed", "interrupted: the backend stopped during the fit", utcnow()
     db.commit()

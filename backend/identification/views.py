@@ -216,7 +216,8 @@ async def create_route(
             parse_records(items)  # every check before anything is stored
         except IdentificationInputError as exc:
             raise HTTPException(422, str(exc)) from None
-        row = start(db, patient=patient, user_id=user.id, source="upload", configurations=[c for c, _ in items])
+        row = start(db, patient=patient, user_id=user.id, source="upload", configurations=[c for c, _ in items],
+                    backend_node=request.app.state.node_id)
         record(db, action="patient.identification.create", actor=user, target_type="identification", target_id=row.id,
                patient_id=patient.id, ip=client_ip(request))
         return row, subject
@@ -281,7 +282,8 @@ async def rig_run_route(
             subject_from_dict(subject)
         except (IdentificationInputError, SubjectError) as exc:
             raise HTTPException(422, str(exc)) from None
-        row = start(db, patient=patient, user_id=user.id, source="rig", configurations=planned)
+        row = start(db, patient=patient, user_id=user.id, source="rig", configurations=planned,
+                    backend_node=request.app.state.node_id)
         record(db, action="patient.identification.create", actor=user, target_type="identification", target_id=row.id,
                patient_id=patient.id, ip=client_ip(request))
         return row, subject
@@ -352,7 +354,8 @@ async def device_run_route(
             raise HTTPException(503, str(exc)) from None
 
     def begin() -> Identification:
-        row = start(db, patient=patient, user_id=user.id, source="device", configurations=labels)
+        row = start(db, patient=patient, user_id=user.id, source="device", configurations=labels,
+                    backend_node=request.app.state.node_id)
         row.session_ids = []
         record(db, action="patient.identification.create", actor=user, target_type="identification", target_id=row.id,
                patient_id=patient.id, ip=client_ip(request))

@@ -37,7 +37,8 @@ __all__ = ["CableLawSpec", "CableLaw", "MotionThenRest", "RangeError", "cable_la
 #: A joint may pass the patient's range of motion by this much before the session
 #: faults: a resisted motion's tracking error. The simulated effort patient's knee
 #: overshoots full extension by 1-2 deg at the end of each resisted cycle, 2.9 deg at
-#: worst in 80 sessions in rotation (``tests/backend/test_laws.py``); about 6 deg.
+#: worst in 80 sessions run in rotation offline (docs/ARCHITECTURE.md, "The effort
+#: patient of the cable robot eases in"); about 6 deg.
 ROM_MARGIN_RAD = 0.1
 _JOINTS = ("hip", "knee")
 

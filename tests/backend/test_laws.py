@@ -85,7 +85,6 @@ def test_cable_settings_carry_the_impedance_and_a_range_inside_the_patients():
         CableSettings(hip_rom_deg=(60.0, 10.0))
 
 
-
 def test_a_cable_session_started_on_a_moving_leg_does_not_throw_the_knee_past_full_extension():
     """A clinic's rotation: one session stops, the next starts 0.3 s later with the leg still moving.
 

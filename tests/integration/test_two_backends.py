@@ -11,8 +11,8 @@
 * a viewer on one backend watches live a session the other one runs (its telemetry and
   status relayed over Zenoh, backend.session.remote_stream), until it ends, and sees a
   gain change made through either backend;
-* a backend that starts while the other runs a session leaves that session alone (its
-  start-up marks only its own orphaned sessions).
+* a backend that starts while the other runs a session or an identification leaves them
+  alone (its start-up marks only its own orphaned sessions and interrupted identifications).
 """
 
 from __future__ import annotations
@@ -288,6 +288,23 @@ def test_a_viewer_on_the_other_backend_watches_a_session_live_until_it_stops(two
     assert watcher.close_code == 1000, watcher.close_code
 
 
+def _running_identification(database_url: str, patient_id: int, user_id: int, backend_node: str | None) -> int:
+    """A ``running`` identification row as a backend writes it when a fit or a device run starts."""
+    from backend.database.core import Database
+    from backend.identification.models import Identification
+
+    db = Database(database_url)
+    try:
+        with db.session() as s:
+            row = Identification(patient_id=patient_id, created_by=user_id, source="rig", status="running",
+                                 configurations=["1"], backend_node=backend_node)
+            s.add(row)
+            s.commit()
+            return row.id
+    finally:
+        db.dispose()
+
+
 def test_a_backend_starting_beside_a_running_session_leaves_it_running(site, postgres_server):
     url = postgres_server.create_database()
     a = Backend(site, database_url=url)
@@ -296,9 +313,16 @@ def test_a_backend_starting_beside_a_running_session_leaves_it_running(site, pos
     try:
         a.wait_device("rig-1", timeout_s=30.0)
         session = start_session(a)
+        # And an identification a runs (its row as a's start writes it), beside one from before nodes.
+        a_node = (a.data_dir / "node-id").read_text().strip()
+        ours = _running_identification(url, a.patient_id, a.user_ids["therapist"], a_node)
+        legacy = _running_identification(url, a.patient_id, a.user_ids["therapist"], None)
         b = Backend(site, database_url=url, user_ids=a.user_ids, extra_env={"REHAB_ZENOH_CONNECT": a.zenoh_endpoint})
         time.sleep(1.0)
         assert a.client.get(f"/api/sessions/{session['id']}").json()["state"] == "running"
+        assert a.client.get(f"/api/identifications/{ours}").json()["status"] == "running"
+        interrupted = a.client.get(f"/api/identifications/{legacy}").json()  # b's start takes it as its own
+        assert interrupted["status"] == "failed" and interrupted["error"].startswith("interrupted"), interrupted
         a.client.post(f"/api/sessions/{session['id']}/stop")
     finally:
         if b is not None:
