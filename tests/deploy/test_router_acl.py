@@ -92,7 +92,7 @@ def test_device_state_reaches_backend_and_backend_commands_reach_device(site_a):
     commands, estops = Inbox(rig, f"{RIG}/command"), Inbox(rig, f"{RIG}/estop")
     # The device node's way: publishers, a token, a queryable.
     state = rig.declare_publisher(f"{RIG}/state")
-    rig.liveliness().declare_token(f"{RIG}/alive")
+    token = rig.liveliness().declare_token(f"{RIG}/alive")  # held: a token no one holds is undeclared at once
     rig.declare_queryable(f"{RIG}/info", lambda query: query.reply(query.key_expr, b"info of rig-1"))
     assert keep_sending(lambda: state.put(b"s"), until=lambda: states.has(b"s"))
     assert alive.wait_keys(f"{RIG}/alive")
@@ -146,7 +146,7 @@ def test_monitor_receives_telemetry_but_its_command_and_estop_reach_no_device(si
     telemetry_elsewhere = Inbox(other_monitor, "rehab/a/sessions/*/telemetry")
     alive = Inbox(monitor, "rehab/*/devices/*/alive", liveliness=True)
     device_state = Inbox(monitor, f"{RIG}/state")
-    rig.liveliness().declare_token(f"{RIG}/alive")
+    token = rig.liveliness().declare_token(f"{RIG}/alive")  # held: a token no one holds is undeclared at once
     telemetry_pub, state = backend.declare_publisher(TELEMETRY), rig.declare_publisher(f"{RIG}/state")
     backend_states = Inbox(backend, "rehab/a/devices/*/state")
     assert keep_sending(lambda: telemetry_pub.put(b"t"), until=lambda: telemetry.has(b"t") and telemetry_elsewhere.has(b"t"))
@@ -196,7 +196,7 @@ def test_two_meshed_sites_share_sessions_not_devices(pki):
         telemetry_at_b = Inbox(monitor_b, "rehab/*/sessions/*/telemetry")
         alive_at_b = Inbox(monitor_b, "rehab/*/devices/*/alive", liveliness=True)
         estops = Inbox(rig_a, f"{RIG}/estop")
-        rig_a.liveliness().declare_token(f"{RIG}/alive")
+        token = rig_a.liveliness().declare_token(f"{RIG}/alive")  # held: a token no one holds is undeclared at once
         # As a session's worker: it answers on the session's own key, whatever key the query had.
         backend_a.declare_queryable(TELEMETRY.replace("telemetry", "control"),
                                     lambda q: q.reply(TELEMETRY.replace("telemetry", "control"), b"stopping"))
