@@ -11,7 +11,7 @@ from __future__ import annotations
 import uuid
 from pathlib import Path
 
-__all__ = ["node_id"]
+__all__ = ["node_id", "owned_by"]
 
 FILE_NAME = "node-id"
 
@@ -35,3 +35,13 @@ def node_id(data_dir: Path) -> str:
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(value + "\n")
     return value
+
+
+def owned_by(column, node_id: str | None):
+    """The SQL condition "this node's row" on a ``backend_node`` column.
+
+    Rows from before nodes were recorded (null) count as this node's: one
+    backend per database then.
+    """
+    mine = column.is_(None)
+    return mine if node_id is None else mine | (column == node_id)

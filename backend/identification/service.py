@@ -15,6 +15,7 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from backend.identification.models import Identification
+from backend.node_id import owned_by
 from backend.identification.records import RecordError, read_record_csv
 from backend.identification.subject import SubjectError, subject_from_dict
 from backend.patient.models import Patient
@@ -206,9 +207,7 @@ def mark_interrupted(db: Session, node_id: str | None = None) -> int:
     int
         How many rows were marked ``failed``.
     """
-    mine = Identification.backend_node.is_(None)
-    if node_id is not None:
-        mine = mine | (Identification.backend_node == node_id)
+    mine = owned_by(Identification.backend_node, node_id)
     rows = list(db.scalars(select(Identification).where(Identification.status == "running", mine)))
     for row in rows:
         row.status, row.error, row.finished_at = "failed", "interrupted: the backend stopped during the fit", utcnow()

@@ -24,6 +24,7 @@ from sqlalchemy import select
 from backend.database.core import Database
 from backend.device.service import DeviceRegistry, ask_json, claim_device
 from backend.patient.service import PatientNotFound, visible_patient
+from backend.node_id import owned_by
 from backend.recording.process import RecorderPool
 from backend.session.admittance import InnerPdGains
 from backend.session.errors import SessionError
@@ -85,9 +86,7 @@ def mark_orphaned_sessions(db, node_id: str | None = None) -> int:
     int
         How many rows were marked ``faulted``.
     """
-    mine = SessionRecord.backend_node.is_(None)
-    if node_id is not None:
-        mine = mine | (SessionRecord.backend_node == node_id)
+    mine = owned_by(SessionRecord.backend_node, node_id)
     rows = list(db.scalars(select(SessionRecord).where(SessionRecord.state.in_(("starting", "running")), mine)))
     for row in rows:
         row.state, row.stop_reason, row.stopped_at = "faulted", ORPHANED_REASON, utcnow()
