@@ -17,7 +17,6 @@ import time
 import importlib
 
 from hardware.node import cli as device_cli
-from hardware.realtime import choose_cpu
 
 __all__ = ["main"]
 
@@ -109,11 +108,12 @@ def _run(args: argparse.Namespace) -> int:
     _first_admin(settings)
     connect = [arg for endpoint in settings.worker_endpoints() for arg in ("--connect", endpoint)]
     children = []
-    for index, (kind, device_id) in enumerate(SIMULATED_DEVICES):
-        # Spread over the CPUs, each beside its sessions' workers (hardware.realtime).
-        cpu = choose_cpu(device_id, index)
+    # Spread over the CPUs, each beside its sessions' workers (hardware.realtime), and
+    # ticking apart from the others on its CPU (hardware.phases).
+    placements = device_cli.placement_args(list(SIMULATED_DEVICES))
+    for (kind, device_id), placement in zip(SIMULATED_DEVICES, placements):
         cmd = [sys.executable, "-m", "hardware.node", "--kind", kind, "--id", device_id, "--site", settings.site, *connect,
-               "--cpu", "none" if cpu is None else str(cpu)]
+               *placement]
         children.append(subprocess.Popen(cmd, preexec_fn=_die_with_parent))
     try:
         return _serve(args)

@@ -17,7 +17,10 @@ at normal priority. It prints, per device kind and overall:
   deadlines shows as a higher rate inside; and what the misses were: commands
   the worker sent after their window (late), state frames that never came
   (lost), or came too old for the worker (stale);
-* the machine's CPU steal over the run (from ``/proc/stat``), beside the figures.
+* the machine's CPU steal over the run (from ``/proc/stat``), beside the figures;
+* the machine's own floor on each CPU over the run (:mod:`bench.floor_probe`: how
+  late a thread above all of ours wakes), which no session's period error beats:
+  on these shared VMs it changes by the minute, and steal does not always show it.
 
     python -m bench.clinic_soak [--duration-s 600] [--per-kind 2] [--viewers 2] [--rotate-s 15] [--hogs 2]
                                 [--spare-workers 1] [--spare-recorders 1] [--logs DIR]
@@ -48,7 +51,8 @@ import websockets
 
 from bench import write_result
 from bench.session_loop import BENCH_PASSWORD, create_therapist
-from hardware.realtime import choose_cpu
+from hardware.node.cli import placement_args
+from hardware.realtime import allowed_cpus
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "bench" / "results"
@@ -66,6 +70,31 @@ def _steal() -> tuple[int, int]:
     with open("/proc/stat") as f:
         fields = [int(x) for x in f.readline().split()[1:]]
     return fields[7], sum(fields)
+
+
+def _start_floor_probes(folder: Path) -> list[tuple[subprocess.Popen, Path]]:
+    """One :mod:`bench.floor_probe` per CPU, until :func:`_stop_floor_probes`."""
+    probes = []
+    for cpu in allowed_cpus():
+        out = folder / f"floor-cpu{cpu}.json"
+        cmd = [sys.executable, "-m", "bench.floor_probe", "--cpu", str(cpu), "--out", str(out)]
+        probes.append((subprocess.Popen(cmd, cwd=ROOT), out))
+    return probes
+
+
+def _stop_floor_probes(probes: list[tuple[subprocess.Popen, Path]]) -> list[dict]:
+    """Stop the probes; their figures, one dict per CPU (``error`` where a probe gave none)."""
+    for proc, _ in probes:
+        proc.terminate()
+    floor = []
+    for proc, out in probes:
+        try:
+            proc.wait(timeout=10)
+            floor.append(json.loads(out.read_text()))
+        except (subprocess.TimeoutExpired, OSError, ValueError) as exc:
+            proc.kill()
+            floor.append({"error": f"{type(exc).__name__}: {exc}"})
+    return floor
 
 
 def session_body(kind: str, device_id: str, patient_id: int) -> dict:
@@ -232,11 +261,11 @@ def run(*, duration_s: float, per_kind: int, viewers: int, rotate_s: float, hogs
 
     procs = [subprocess.Popen([sys.executable, "-m", "backend.cli", "serve", "--port", str(http_port)], **output("backend"))]
     devices = [(kind, f"{prefix}-{i + 1}") for i in range(per_kind) for kind, prefix in KINDS]
-    for index, (kind, device_id) in enumerate(devices):
-        cpu = choose_cpu(device_id, index)  # spread over the CPUs, as `rehab run` does
+    # Spread over the CPUs and apart in phase on each, as `rehab run` does.
+    for (kind, device_id), placement in zip(devices, placement_args(devices)):
         procs.append(subprocess.Popen(
             [sys.executable, "-m", "hardware.node", "--kind", kind, "--id", device_id, "--site", site, "--connect", endpoint,
-             "--cpu", "none" if cpu is None else str(cpu)],
+             *placement],
             **output(f"device-{device_id}"),
         ))
     hog_procs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(hogs)]
@@ -305,6 +334,8 @@ def run(*, duration_s: float, per_kind: int, viewers: int, rotate_s: float, hogs
         # The day (its duration, the steal) starts once every session runs: on a busy
         # machine the first starts alone can take tens of seconds.
         steal0 = _steal()
+        probes = _start_floor_probes(data_dir)
+        procs += [proc for proc, _ in probes]  # stopped with the rest if the day fails
         day_start = time.monotonic()
         next_rotation = day_start + rotate_s
         end = day_start + duration_s
@@ -320,6 +351,7 @@ def run(*, duration_s: float, per_kind: int, viewers: int, rotate_s: float, hogs
             next_rotation += rotate_s
         elapsed_s = time.monotonic() - day_start
         steal1 = _steal()
+        floor = _stop_floor_probes(probes)
         reads = {s["id"]: client.get(f"/api/sessions/{s['id']}").json() for s in sessions}
         for s in sessions:
             if s.get("live"):
@@ -386,6 +418,9 @@ def run(*, duration_s: float, per_kind: int, viewers: int, rotate_s: float, hogs
         "spare_workers": spare_workers,
         "spare_recorders": spare_recorders,
         "cpu_steal_percent": round(100.0 * steal_share, 2),
+        # The machine's own floor on each CPU over the day (bench.floor_probe): no loop's
+        # period error on a CPU can be lower than that CPU's lateness there.
+        "machine_floor": floor,
         "faulted_sessions": len(faulted),
         "faults": faulted,
         "refused_starts": refused,

@@ -57,7 +57,7 @@ from backend.cli import SIMULATED_DEVICES
 from backend.deploy import acl, certs
 from backend.deploy.postgres import PostgresServer
 from backend.deploy.ports import free_port
-from hardware.realtime import choose_cpu
+from hardware.node import cli as device_cli
 
 __all__ = ["Demo", "DemoError", "add_arguments", "main", "run"]
 
@@ -170,11 +170,12 @@ class Demo:
             _log(f"site {site.name}: router {site.router}")  # real-time once up (backend.deploy.router)
         backends = [self._backend(site, url) for site in self.sites.values()]
         # Devices need only their router: they come online once their backend is up.
-        index = 0
-        for site in self.sites.values():
-            for kind, device_id in SIMULATED_DEVICES:
-                self._device(site, kind, device_id, index)
-                index += 1
+        # Spread over the CPUs as `rehab run` does (a session's worker joins its device's),
+        # each ticking apart from the others on its CPU.
+        devices = [(site, kind, device_id) for site in self.sites.values() for kind, device_id in SIMULATED_DEVICES]
+        placements = device_cli.placement_args([(kind, f"{site.name}/{device_id}") for site, kind, device_id in devices])
+        for (site, kind, device_id), placement in zip(devices, placements):
+            self._device(site, kind, device_id, placement)
         for site, backend in zip(self.sites.values(), backends):
             self._wait(lambda: _get(site.backend + "/api/health") == 200, backend, "/api/health")
             _log(f"site {site.name}: backend {site.backend}")
@@ -281,15 +282,13 @@ class Demo:
         return self._spawn(site, "backend", "backend", [self.python, "-m", "backend.cli", "serve", "--host", "127.0.0.1",
                                                         "--port", str(site.http_port)], env=env)
 
-    def _device(self, site: _Site, kind: str, device_id: str, index: int) -> None:
-        # Spread over the CPUs as `rehab run` does (a session's worker joins its device's).
-        cpu = choose_cpu(f"{site.name}/{device_id}", index)
+    def _device(self, site: _Site, kind: str, device_id: str, placement: list[str]) -> None:
         tls = site.tls_dir
         self._spawn(site, device_id, "device", [
             self.python, "-m", "hardware.node", "--kind", kind, "--id", device_id, "--site", site.name,
             "--zenoh-mode", "client", "--connect", site.router, "--tls-ca", str(tls / certs.CA_CERT_FILE),
             "--tls-cert", str(tls / f"{device_id}.crt"), "--tls-key", str(tls / f"{device_id}.key"),
-            "--cpu", "none" if cpu is None else str(cpu),
+            *placement,
         ])
 
     def _wait_devices(self, site: _Site, password: str) -> None:

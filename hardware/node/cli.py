@@ -17,14 +17,36 @@ import zenoh
 
 from hardware.node.plant import CABLE_PERIOD_S, KNEE_EXO_PERIOD_S, make_plant, parse_leg_parameters
 from hardware.node.runtime import DeviceNode
+from hardware.phases import choose_phases
 from hardware.profiles import load_rig_profile
 from hardware.protocol.keys import DEFAULT_SITE
 from hardware.realtime import choose_cpu, pin_process_to_cpu
 from hardware.zenoh_config import DEFAULT_ROUTER_ENDPOINT, TlsFiles, make_config, tls_from_env
 
-__all__ = ["add_arguments", "main", "run", "zenoh_config"]
+__all__ = ["add_arguments", "main", "placement_args", "run", "zenoh_config"]
 
 DEFAULT_PERIODS_S = {"pneumatic": 0.016, "knee_exo": KNEE_EXO_PERIOD_S, "cable": CABLE_PERIOD_S}
+
+
+def placement_args(devices: list[tuple[str, str]]) -> list[list[str]]:
+    """``--cpu`` and ``--phase-ms`` for device nodes started together on one machine.
+
+    Parameters
+    ----------
+    devices : list of (kind, name)
+        In start order; ``name`` unique among them (``site/device_id`` across sites).
+
+    Returns
+    -------
+    list of list of str
+        Each device's arguments: spread round-robin over the CPUs
+        (:func:`hardware.realtime.choose_cpu`), each ticking apart from the others
+        on its CPU at their kinds' default periods (:func:`hardware.phases.choose_phases`).
+    """
+    cpus = [choose_cpu(name, index) for index, (_, name) in enumerate(devices)]
+    phases = choose_phases([(name, cpu, DEFAULT_PERIODS_S[kind]) for (kind, name), cpu in zip(devices, cpus)])
+    return [["--cpu", "none" if cpu is None else str(cpu), "--phase-ms", f"{phases[name] * 1e3:.1f}"]
+            for (_, name), cpu in zip(devices, cpus)]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -62,6 +84,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--cpu", default="auto",
         help="pin the node to this CPU (a session's worker on this machine joins it), 'auto' to pick one"
              " from the id, 'none' not to pin [auto]",
+    )
+    parser.add_argument(
+        "--phase-ms", type=float, default=None,
+        help="tick at n * period + this on the monotonic clock, apart from the other nodes on its CPU"
+             " (hardware.phases; rehab run chooses it) [the phase it starts at]",
     )
     parser.add_argument(
         "--watchdog-ms", type=float, default=None,
@@ -123,10 +150,14 @@ def run(args: argparse.Namespace) -> int:
     cpu = _cpu(args.cpu, f"{args.site}/{args.device_id}")
     if cpu is not None and not pin_process_to_cpu(cpu):
         cpu = None
-    node = DeviceNode(
-        plant, device_id=args.device_id, site=args.site, zenoh_config=config,
-        watchdog_s=None if args.watchdog_ms is None else args.watchdog_ms * 1e-3, cpu=cpu,
-    )
+    try:
+        node = DeviceNode(
+            plant, device_id=args.device_id, site=args.site, zenoh_config=config,
+            watchdog_s=None if args.watchdog_ms is None else args.watchdog_ms * 1e-3, cpu=cpu,
+            phase_s=None if args.phase_ms is None else args.phase_ms * 1e-3,
+        )
+    except ValueError as exc:  # a watchdog or phase out of range
+        raise SystemExit(f"rehab device: {exc}") from None
     done = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: done.set())
     signal.signal(signal.SIGINT, lambda *_: done.set())

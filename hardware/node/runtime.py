@@ -13,7 +13,9 @@ One node serves one device.  Each control period it
    by that many ticks plus a waiting window);
 4. lets the plant advance one period, publishes the blocks of its faster
    samples (EMG on ``emg``, a DAQ's on ``samples``) when it has them, and
-   sleeps to the next deadline of a monotonic clock.
+   sleeps to its next tick, ``n * period + phase`` on the monotonic clock: a
+   phase apart from the other nodes on its CPU (:mod:`hardware.phases`), kept
+   through a stall.
 
 A command's flags go to the plant with its values (``CommandFlags.FORCE``: the
 pneumatic rig's force reference in its identification set-up).
@@ -44,6 +46,7 @@ import zenoh
 
 from hardware.node.plant import Plant
 from hardware.node.watchdog import FRESH_COMMAND_PERIODS, MAX_WATCHDOG_S, watchdog_s_for
+from hardware.phases import next_tick_s
 from hardware.protocol import keys
 from hardware.protocol.frames import (
     CommandFlags,
@@ -162,12 +165,16 @@ class DeviceNode:
         watchdog_s: float | None = None,
         command_wait_fraction: float = 0.8,
         cpu: int | None = None,
+        phase_s: float | None = None,
     ):
         self.plant = plant
         self.cpu = cpu
+        self.period_s = float(plant.info()["period_s"])
+        if phase_s is not None and not 0 <= phase_s < self.period_s:
+            raise ValueError(f"phase {phase_s} s outside [0, {self.period_s}) s")
+        self.phase_s = phase_s
         self.device_id = keys.validate_name(device_id)
         self.site = keys.validate_name(site)
-        self.period_s = float(plant.info()["period_s"])
         if watchdog_s is None:
             watchdog_s = watchdog_s_for(plant.kind, self.period_s)
         if not 0 < watchdog_s <= MAX_WATCHDOG_S:
@@ -326,6 +333,7 @@ class DeviceNode:
                     "command_channels": self.plant.command_schema.as_dict(),
                     # Where the node runs, for a worker on the same machine to share its CPU.
                     "placement": None if self.cpu is None else {"boot_id": boot_id(), "cpu": self.cpu},
+                    "phase_s": self.phase_s,
                     "status": {
                         "ticks": st.ticks,
                         "overruns": st.overruns,
@@ -446,6 +454,9 @@ class DeviceNode:
         period = self.period_s
         watchdog_s = self.watchdog_s
         next_deadline = time.monotonic()
+        if self.phase_s is not None:
+            next_deadline = next_tick_s(next_deadline, period, self.phase_s)
+            self._stop.wait(max(0.0, next_deadline - time.monotonic()))
         while not self._stop.is_set():
             tick_start = time.monotonic()
             values = self.plant.read()
@@ -525,10 +536,13 @@ class DeviceNode:
             if delay > 0:
                 time.sleep(delay)
             elif delay < -period:
-                # Far behind (the machine stalled): count it and re-anchor rather than burst.
+                # Far behind (the machine stalled): count it and skip the ticks missed rather
+                # than burst, on the same grid (its phase keeps it apart from its CPU's other nodes).
                 self.status.overruns += 1
-                self.status.events.append((time.monotonic(), f"overrun {-delay * 1e3:.1f} ms"))
-                next_deadline = time.monotonic()
+                now = time.monotonic()
+                self.status.events.append((now, f"overrun {-delay * 1e3:.1f} ms"))
+                next_deadline = next_tick_s(now, period, next_deadline % period)
+                time.sleep(max(0.0, next_deadline - time.monotonic()))
 
 
 def _emg_block_periods(period_s: float) -> int:
