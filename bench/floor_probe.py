@@ -16,12 +16,12 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import signal
 import threading
 import time
 
 from backend.session.histogram import DurationHistogram
 from hardware.realtime import LOOP_PRIORITY, make_current_thread_realtime, pin_process_to_cpu
+from hardware.signals import set_on_signals
 
 __all__ = ["PROBE_PRIORITY", "probe", "main"]
 
@@ -83,8 +83,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     pinned = pin_process_to_cpu(args.cpu)
     stop = threading.Event()
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    set_on_signals(stop)
     if args.duration_s is not None:
         threading.Timer(args.duration_s, stop.set).start()
     result = {"cpu": args.cpu if pinned else None, "period_ms": args.period_ms, **probe(args.period_ms * 1e-3, stop)}

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import signal
 import sys
 import threading
 from pathlib import Path
@@ -23,6 +22,7 @@ from pathlib import Path
 import zenoh
 
 from hardware.realtime import ROUTER_PRIORITY, promote_zenoh_threads
+from hardware.signals import set_on_signals
 
 __all__ = ["add_arguments", "load_config", "main", "run", "serve"]
 
@@ -105,8 +105,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"rehab router: {exc}", file=sys.stderr)
         return 2
     stop = threading.Event()
-    for signum in (signal.SIGTERM, signal.SIGINT):
-        signal.signal(signum, lambda *_: stop.set())
+    set_on_signals(stop)  # a second signal during the first must not deadlock
     try:
         serve(config, stop, announce=lambda line: print(line, flush=True))
     except zenoh.ZError as exc:  # e.g. the port is taken, a certificate is missing

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import logging
-import signal
 import threading
 
 import zenoh
@@ -21,6 +20,7 @@ from hardware.phases import choose_phases
 from hardware.profiles import load_rig_profile
 from hardware.protocol.keys import DEFAULT_SITE
 from hardware.realtime import choose_cpu, pin_process_to_cpu
+from hardware.signals import set_on_signals
 from hardware.zenoh_config import DEFAULT_ROUTER_ENDPOINT, TlsFiles, make_config, tls_from_env
 
 __all__ = ["add_arguments", "main", "placement_args", "run", "zenoh_config"]
@@ -159,8 +159,7 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as exc:  # a watchdog or phase out of range
         raise SystemExit(f"rehab device: {exc}") from None
     done = threading.Event()
-    signal.signal(signal.SIGTERM, lambda *_: done.set())
-    signal.signal(signal.SIGINT, lambda *_: done.set())
+    set_on_signals(done)
     node.start()
     print(f"device {args.site}/{args.device_id} ({args.kind}) running, period {period_s * 1e3:.1f} ms", flush=True)
     done.wait()
