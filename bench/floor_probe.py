@@ -20,6 +20,7 @@ import threading
 import time
 
 from backend.session.histogram import DurationHistogram
+from hardware.phases import next_tick_s
 from hardware.realtime import LOOP_PRIORITY, make_current_thread_realtime, pin_process_to_cpu
 from hardware.signals import set_on_signals
 
@@ -54,9 +55,8 @@ def probe(period_s: float, stop: threading.Event, window_s: float = 30.0) -> dic
         whole.add(lateness)
         window.add(lateness)
         late += lateness > LATE_S
-        next_t += period_s
-        if lateness > period_s:  # a stall: back on the grid, no burst of catch-up wake-ups
-            next_t += (int(lateness / period_s)) * period_s
+        # The next tick of the grid (after a stall too: no burst of catch-up wake-ups).
+        next_t = next_tick_s(max(time.monotonic(), next_t + period_s), period_s, next_t % period_s)
         if next_t >= window_end:
             windows.append(round(window.percentile_s(99) * 1e3, 2))
             window = DurationHistogram(max_s=0.2)
