@@ -20,7 +20,13 @@ at normal priority. It prints, per device kind and overall:
 * the machine's CPU steal over the run (from ``/proc/stat``), beside the figures;
 * the machine's own floor on each CPU over the run (:mod:`bench.floor_probe`: how
   late a thread above all of ours wakes), which no session's period error beats:
-  on these shared VMs it changes by the minute, and steal does not always show it.
+  on these shared VMs it changes by the minute, and steal does not always show it;
+* per session (``sessions``): its life on the day's clock, its period error's
+  p99 and the floor's worst 30 s window while it ran; and, beside the day's
+  figures, the same per kind over the sessions whose whole life met a quiet
+  floor (``on_a_quiet_floor``, window p99 under :data:`QUIET_FLOOR_P99_MS`):
+  they tell our loops' share from the host's. ``meets_targets`` judges the
+  whole day, whatever the host did.
 
     python -m bench.clinic_soak [--duration-s 600] [--per-kind 2] [--viewers 2] [--rotate-s 15] [--hogs 2]
                                 [--spare-workers 1] [--spare-recorders 1] [--logs DIR]
@@ -240,6 +246,56 @@ class _Windows:
         return result
 
 
+#: A floor window is quiet when its p99 is under this [ms]: a tenth of the period error
+#: target of a 10 ms loop (1 ms) with room for the hops of a frame (device, Zenoh, worker),
+#: each of which meets the floor. Quiet hours here measure 0.06-0.2 ms; a busy host 0.5-8 ms.
+QUIET_FLOOR_P99_MS = 0.3
+
+
+def _floor_during(floor: list[dict], from_s: float, to_s: float) -> float | None:
+    """The highest window p99 [ms], over every CPU, of the floor windows that overlap
+    [``from_s``, ``to_s``] (monotonic clock); None if no whole window does."""
+    worst = None
+    for cpu in floor:
+        origin, width = cpu.get("windows_from_monotonic_s"), cpu.get("window_s")
+        if origin is None or not width:
+            continue
+        for i, p99_ms in enumerate(cpu.get("window_p99_ms", [])):
+            lo = origin + i * width
+            if lo < to_s and lo + width > from_s:
+                worst = p99_ms if worst is None else max(worst, p99_ms)
+    return worst
+
+
+def _session_figures(session: dict, read: dict, floor: list[dict], day_start: float) -> dict:
+    """One session's line of the results: its life on the day's clock, its period error's p99
+    and the machine's floor while it ran (the worst 30 s window's p99 on any CPU)."""
+    p99_s = read["stats"].get("period_error_p99_s")
+    return {
+        "device_id": session["device_id"],
+        "kind": session["kind"],
+        "from_s": round(session["from"] - day_start, 1),  # the day's first sessions start before it
+        "to_s": round(session["to"] - day_start, 1),
+        "state": read["state"],
+        "period_error_p99_percent_of_period": None if p99_s is None else round(100.0 * p99_s / read["period_s"], 2),
+        "floor_p99_ms_worst_window": _floor_during(floor, session["from"], session["to"]),
+    }
+
+
+def _on_a_quiet_floor(sessions: list[dict]) -> dict:
+    """The period error's p99 of the sessions whose every floor window was quiet, per kind:
+    what our loops do when the host lets them (beside the whole day's figures, not for them)."""
+    quiet = [s for s in sessions if s["floor_p99_ms_worst_window"] is not None
+             and s["floor_p99_ms_worst_window"] < QUIET_FLOOR_P99_MS and s["period_error_p99_percent_of_period"] is not None]
+    per_kind = {}
+    for kind, _ in KINDS:
+        p99s = [s["period_error_p99_percent_of_period"] for s in quiet if s["kind"] == kind]
+        if p99s:
+            per_kind[kind] = {"sessions": len(p99s), "period_error_p99_worst_percent_of_period": max(p99s),
+                              "period_error_p99_median_percent_of_period": round(statistics.median(p99s), 2)}
+    return {"floor_p99_under_ms": QUIET_FLOOR_P99_MS, "sessions": len(quiet), "of": len(sessions), "per_kind": per_kind}
+
+
 def run(*, duration_s: float, per_kind: int, viewers: int, rotate_s: float, hogs: int, logs: Path | None = None,
         spare_workers: int = 1, spare_recorders: int = 1, log=print) -> dict:
     """Run the soak and return its figures (see the module's text)."""
@@ -309,7 +365,7 @@ def run(*, duration_s: float, per_kind: int, viewers: int, rotate_s: float, hogs
             running = [s["id"] for s in sessions if s.get("live") and s is not session]
             stops.measure(client, running, lambda: client.post(f"/api/sessions/{session['id']}/stop"),
                           label={"stopping": session["device_id"]}, t0=t0)
-            session["live"] = False
+            session["live"], session["to"] = False, time.monotonic()
 
         def post_start(kind: str, device_id: str) -> httpx.Response:
             sent = time.monotonic()
@@ -325,17 +381,18 @@ def run(*, duration_s: float, per_kind: int, viewers: int, rotate_s: float, hogs
                 log(f"{time.monotonic() - t0:7.1f} s  start on {device_id} refused: {r.status_code} {r.text[:200]}")
                 return
             s = r.json()
-            sessions.append({"id": s["id"], "kind": kind, "device_id": device_id, "live": True})
+            sessions.append({"id": s["id"], "kind": kind, "device_id": device_id, "live": True, "from": time.monotonic()})
             viewer_pool.watch(s["id"], viewers)
             log(f"{time.monotonic() - t0:7.1f} s  started {kind} session on {device_id}")
 
+        # The floor from before the first start, so that it covers every session's whole life.
+        probes = _start_floor_probes(data_dir)
+        procs += [proc for proc, _ in probes]  # stopped with the rest if the day fails
         for kind, device_id in devices:
             start(kind, device_id)
         # The day (its duration, the steal) starts once every session runs: on a busy
         # machine the first starts alone can take tens of seconds.
         steal0 = _steal()
-        probes = _start_floor_probes(data_dir)
-        procs += [proc for proc, _ in probes]  # stopped with the rest if the day fails
         day_start = time.monotonic()
         next_rotation = day_start + rotate_s
         end = day_start + duration_s
@@ -351,6 +408,8 @@ def run(*, duration_s: float, per_kind: int, viewers: int, rotate_s: float, hogs
             next_rotation += rotate_s
         elapsed_s = time.monotonic() - day_start
         steal1 = _steal()
+        for s in sessions:
+            s.setdefault("to", time.monotonic())  # still running: the figures are read now
         floor = _stop_floor_probes(probes)
         reads = {s["id"]: client.get(f"/api/sessions/{s['id']}").json() for s in sessions}
         for s in sessions:
@@ -451,6 +510,8 @@ def run(*, duration_s: float, per_kind: int, viewers: int, rotate_s: float, hogs
             "period_error_p99_percent_of_period": 10.0, "missed_during_other_starts": 0,
         },
     }
+    result["sessions"] = [_session_figures(s, reads[s["id"]], floor, day_start) for s in sessions]
+    result["on_a_quiet_floor"] = _on_a_quiet_floor(result["sessions"])
     worst_p99 = max((k["period_error_p99_worst_percent_of_period"] or 0.0) for k in per_kind_out.values())
     result["meets_targets"] = (
         not faulted and not refused and result["missed_share_percent"] < 0.1 and worst_p99 < 10.0 and starts.misses == 0

@@ -39,13 +39,18 @@ def probe(period_s: float, stop: threading.Event, window_s: float = 30.0) -> dic
     dict
         ``wakeups``, ``late_p50_ms``, ``late_p99_ms``, ``late_max_ms``,
         ``late_over_1ms_percent``, ``realtime`` (False: the figures include our own
-        load) and ``window_p99_ms``: the p99 of each ``window_s``.
+        load), ``window_p99_ms``: the p99 of each ``window_s`` (the last one cut
+        short by the stop), and ``windows_from_monotonic_s``: when the first
+        window began on the monotonic clock (one clock for every process of the
+        machine), so that another process can tell which windows its own events
+        fell in.
     """
     realtime = make_current_thread_realtime(PROBE_PRIORITY)
     whole, window = DurationHistogram(max_s=0.2), DurationHistogram(max_s=0.2)
     windows: list[float] = []
     late = 0
     next_t = time.monotonic() + period_s
+    first_window_s = next_t
     window_end = next_t + window_s
     while not stop.is_set():
         delay = next_t - time.monotonic()
@@ -61,6 +66,8 @@ def probe(period_s: float, stop: threading.Event, window_s: float = 30.0) -> dic
             windows.append(round(window.percentile_s(99) * 1e3, 2))
             window = DurationHistogram(max_s=0.2)
             window_end += window_s
+    if window.count:  # the last window, cut short by the stop
+        windows.append(round(window.percentile_s(99) * 1e3, 2))
     n = whole.count
     return {
         "realtime": realtime,
@@ -71,6 +78,7 @@ def probe(period_s: float, stop: threading.Event, window_s: float = 30.0) -> dic
         "late_over_1ms_percent": round(100.0 * late / n, 3) if n else None,
         "window_s": window_s,
         "window_p99_ms": windows,
+        "windows_from_monotonic_s": round(first_window_s, 4),
     }
 
 
