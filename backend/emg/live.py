@@ -250,10 +250,24 @@ class EmgRelay:
             ``gaps``, ``missing_samples``, ``rejected``.
         cursors : (int, int)
         """
+        raw_rows, env_rows, next_cursors = self.rows_since(cursors)
+        return self.message(raw_rows, env_rows), next_cursors
+
+    def rows_since(self, cursors: tuple[int, int]) -> tuple[np.ndarray, np.ndarray, tuple[int, int]]:
+        """The raw and envelope rows from ``cursors`` on, and the next cursors.
+
+        The pair of cursors and next cursors names the rows exactly (a row never
+        changes once written), so viewers that ask for the same pair may share
+        one encoding of :meth:`message` (``backend.session.views``).
+        """
         raw_rows, raw_cursor = self.raw.since(cursors[0])
         env_rows, env_cursor = self.envelope.since(cursors[1])
+        return raw_rows, env_rows, (raw_cursor, env_cursor)
+
+    def message(self, raw_rows: np.ndarray, env_rows: np.ndarray) -> dict | None:
+        """The ``{"type": "emg", ...}`` message of these rows (see :meth:`message_since`); None if both are empty."""
         if len(raw_rows) == 0 and len(env_rows) == 0:
-            return None, (raw_cursor, env_cursor)
+            return None
 
         def columns(rows: np.ndarray) -> dict[str, list[float]]:
             out = {"t_s": rows[:, 0].tolist()}
@@ -261,7 +275,7 @@ class EmgRelay:
                 out[name] = rows[:, 1 + i].tolist()
             return out
 
-        message = {
+        return {
             "type": "emg",
             "channels": list(self.channels),
             "unit": "V",
@@ -273,7 +287,6 @@ class EmgRelay:
             "missing_samples": self.missing_samples,
             "rejected": self.rejected,
         }
-        return message, (raw_cursor, env_cursor)
 
     @classmethod
     def for_device(cls, device_info: dict, **kw) -> "EmgRelay":

@@ -244,7 +244,10 @@ class _Fanout:
     viewer of it when the count changed (or :data:`SEND_INTERVAL_S` passed
     without samples, so a viewer still sees the session's state and end); the
     batches come from the worker every 40 ms, so a viewer gets one update per
-    batch. Viewers that ask for the same rows get the same encoded messages.
+    batch. Viewers that ask for the same rows get the same encoded messages,
+    and so for the knee's EMG (:meth:`emg_since`). The session's status goes to
+    every viewer at the same wake once a :data:`STATUS_INTERVAL_S`
+    (:attr:`status_round`), so that it too is encoded once for all of them.
     """
 
     _by_buffer: dict[int, _Fanout] = {}
@@ -257,6 +260,10 @@ class _Fanout:
         self.viewers = 0
         self._event = asyncio.Event()
         self._texts: dict[tuple, list[str]] = {}
+        self._emg_texts: dict[tuple, str] = {}
+        self._status_texts: dict[tuple, str] = {}
+        #: Counts the status rounds: a viewer sends the status when it changes (and on a state change).
+        self.status_round = 0
         # The count now, not when the task first runs: samples in between wake the viewers too.
         self._task = self.loop.create_task(self._watch(buffer.total, self.loop.time()))
 
@@ -278,12 +285,16 @@ class _Fanout:
                 del self._by_buffer[id(self.buffer)]
 
     async def _watch(self, last_total: int, last_wake: float) -> None:
+        last_round = last_wake
         while True:
             await asyncio.sleep(FANOUT_POLL_S)
             now, total = self.loop.time(), self.buffer.total
             # New samples, but no more than one wake per FANOUT_MIN_WAKE_S, else at least one per SEND_INTERVAL_S.
             if (total != last_total and now - last_wake >= FANOUT_MIN_WAKE_S) or now - last_wake >= SEND_INTERVAL_S:
                 last_total, last_wake = total, now
+                if now - last_round >= STATUS_INTERVAL_S:
+                    last_round = now
+                    self.status_round += 1
                 event, self._event = self._event, asyncio.Event()
                 event.set()
 
@@ -312,6 +323,40 @@ class _Fanout:
                 await asyncio.sleep(0)  # a backlog's pieces: let the other viewers in between
         return next_cursor
 
+    def emg_since(self, emg, cursors: tuple[int, int]) -> tuple[str | None, tuple[int, int]]:
+        """The encoded EMG message of what ``emg`` (an :class:`backend.emg.live.EmgRelay`) holds
+        since ``cursors`` (None: nothing new), and the next cursors.
+
+        Viewers at the same cursors share one encoding: the rows are the same, and
+        the message's counters (frames, gaps) those of the first viewer's moment.
+        """
+        raw_rows, env_rows, next_cursors = emg.rows_since(cursors)
+        key = (cursors, next_cursors)
+        text = self._emg_texts.get(key)
+        if text is None:
+            message = emg.message(raw_rows, env_rows)
+            if message is None:
+                return None, next_cursors
+            text = _remember(self._emg_texts, key, json.dumps(message), self.CACHE_READS)
+        return text, next_cursors
+
+    def status_text(self, session, state) -> str:
+        """The encoded ``session`` message of this status round and ``state``, shared by the viewers."""
+        key = (self.status_round, state)
+        text = self._status_texts.get(key)
+        if text is None:
+            text = json.dumps({"type": "session", "session": session.read().model_dump(mode="json")})
+            _remember(self._status_texts, key, text, self.CACHE_READS)
+        return text
+
+
+def _remember(cache: dict, key, value, keep: int):
+    """Put ``value`` in ``cache`` under ``key``, keeping only the ``keep`` newest; returns ``value``."""
+    cache[key] = value
+    while len(cache) > keep:
+        del cache[next(iter(cache))]
+    return value
+
 
 async def _stream_local(websocket: WebSocket, session) -> None:
     """The stream of a session this backend runs, from its worker's telemetry buffer."""
@@ -320,24 +365,25 @@ async def _stream_local(websocket: WebSocket, session) -> None:
     buffer = runner.telemetry
     every = max(1, round(1.0 / (runner.period_s * MAX_VIEWER_RATE_HZ)))
     cursor = max(0, buffer.total - int(10.0 / runner.period_s))  # start with the last 10 s
-    loop = asyncio.get_running_loop()
-    last_status = 0.0
     last_state = None
     emg = getattr(runner, "emg", None)  # the knee exoskeleton's live EMG
     emg_cursors = emg.cursors() if emg is not None else None
     fanout = _Fanout.acquire(buffer)
+    status_round = None
     try:
         while True:
             finished = runner.state.finished  # read first, so the last samples still go out
             cursor = await fanout.send_since(websocket, cursor, every)
             if emg is not None:
-                message, emg_cursors = emg.message_since(emg_cursors)
-                if message is not None:
-                    await websocket.send_text(json.dumps(message))
-            now = loop.time()
-            if finished or runner.state != last_state or now - last_status >= STATUS_INTERVAL_S:
-                last_state, last_status = runner.state, now
-                await websocket.send_text(json.dumps({"type": "session", "session": session.read().model_dump(mode="json")}))
+                text, emg_cursors = fanout.emg_since(emg, emg_cursors)
+                if text is not None:
+                    await websocket.send_text(text)
+            state = runner.state
+            if finished or state != last_state or fanout.status_round != status_round:
+                last_state, status_round = state, fanout.status_round
+                # The last status of a finished session is this viewer's own read: it has the final figures.
+                await websocket.send_text(json.dumps({"type": "session", "session": session.read().model_dump(mode="json")})
+                                          if finished else fanout.status_text(session, state))
             if finished:
                 await websocket.close()
                 return

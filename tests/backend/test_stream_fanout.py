@@ -71,3 +71,72 @@ def test_a_backlog_goes_in_pieces_and_is_not_kept():
             fanout.release()
 
     asyncio.run(scenario())
+
+
+def test_viewers_at_the_same_emg_cursors_share_one_encoding():
+    from backend.emg.live import EmgRelay
+    from hardware.protocol.frames import EmgFrame, encode
+    from hardware.sim.emg import EmgConfig, EmgGenerator
+
+    gen = EmgGenerator(EmgConfig(seed=3))
+    relay = EmgRelay(raw_decimation=4, envelope_decimation=10)
+
+    def feed(first_seq: int, n: int) -> None:
+        for seq in range(first_seq, first_seq + n):
+            relay.ingest(encode(EmgFrame(seq, 0, 1000.0, gen.generate(np.full((3, 20), 0.5)) * 1e-3)))
+
+    async def scenario():
+        fanout = views._Fanout.acquire(TelemetryBuffer(("t_s",), capacity=10))
+        try:
+            feed(1, 10)
+            a, a_next = fanout.emg_since(relay, (0, 0))
+            b, b_next = fanout.emg_since(relay, (0, 0))
+            assert a is b and a_next == b_next  # encoded once for both
+            # The same message as the relay's own, whichever viewer asked first.
+            assert json.loads(a) == relay.message_since((0, 0))[0]
+            assert fanout.emg_since(relay, a_next) == (None, a_next)  # nothing new
+            feed(11, 5)
+            c, c_next = fanout.emg_since(relay, a_next)  # new rows: a new encoding
+            assert c is not a and abs(json.loads(c)["raw"]["t_s"][0] - json.loads(a)["raw"]["t_s"][-1] - 0.004) < 1e-9
+            # A viewer behind the others gets its own rows, not theirs.
+            d, d_next = fanout.emg_since(relay, (0, 0))
+            assert d_next == c_next and len(json.loads(d)["raw"]["t_s"]) == 15 * 20 // 4
+        finally:
+            fanout.release()
+
+    asyncio.run(scenario())
+
+
+def test_the_status_is_encoded_once_a_round_for_every_viewer(monkeypatch):
+    monkeypatch.setattr(views, "STATUS_INTERVAL_S", 0.05)
+    monkeypatch.setattr(views, "SEND_INTERVAL_S", 0.02)
+
+    class _Read:
+        def __init__(self, n):
+            self.n = n
+
+        def model_dump(self, mode):
+            return {"reads": self.n}
+
+    class _Session:
+        reads = 0
+
+        def read(self):
+            _Session.reads += 1
+            return _Read(_Session.reads)
+
+    async def scenario():
+        fanout = views._Fanout.acquire(TelemetryBuffer(("t_s",), capacity=10))
+        try:
+            session = _Session()
+            first = fanout.status_round
+            texts = [fanout.status_text(session, "running") for _ in range(3)]
+            assert texts[0] is texts[1] is texts[2] and _Session.reads == 1
+            assert fanout.status_text(session, "stopped") != texts[0] and _Session.reads == 2  # a new state: read anew
+            while fanout.status_round == first:  # the next round comes by itself, without samples
+                await asyncio.wait_for(fanout.wait(), timeout=10.0)
+            assert json.loads(fanout.status_text(session, "running")) == {"type": "session", "session": {"reads": 3}}
+        finally:
+            fanout.release()
+
+    asyncio.run(scenario())
