@@ -22,6 +22,7 @@ from __future__ import annotations
 import hashlib
 import logging
 import os
+import sys
 import threading
 
 __all__ = [
@@ -38,6 +39,7 @@ __all__ = [
     "boot_id",
     "choose_cpu",
     "pin_process_to_cpu",
+    "shorten_gil_switch_interval",
     "set_process_cpus",
     "allowed_cpus",
     "colocated_cpu",
@@ -63,6 +65,14 @@ SUPPORT_PRIORITY = 40
 #: normal process (it must finish within the period), below every frame's path.
 PLANT_PRIORITY = 30
 
+#: The interpreter's switch interval in a process with a real-time loop [s]. A thread
+#: waiting for the GIL gets it after at most this long, even if the holder does pure
+#: Python all along; at the default 5 ms a worker's telemetry thread or a Zenoh callback
+#: holding the GIL could keep a 10 ms loop waiting for half its period. (In the soak the
+#: waits were not what set the p99: 120 s days alternated at 5 and 0.2 ms gave the same
+#: figures, 2.7-3.1 % of the period at the median session; this bounds the worst case.)
+REALTIME_SWITCH_INTERVAL_S = 0.0002
+
 # Names zenoh's runtime gives its threads (tokio pools: application, network,
 # acceptor, transmit and receive); Python threads are unnamed.
 _ZENOH_THREAD_PREFIXES = ("app-", "net-", "acc-", "tx-", "rx-")
@@ -83,6 +93,16 @@ def make_current_thread_realtime(priority: int = LOOP_PRIORITY) -> bool:
     except (PermissionError, OSError) as exc:
         log.warning("real-time scheduling not granted (%s); the loop runs with normal priority", exc)
         return False
+
+
+def shorten_gil_switch_interval(interval_s: float = REALTIME_SWITCH_INTERVAL_S) -> None:
+    """Set the interpreter's switch interval for a process that runs a real-time loop.
+
+    The GIL goes to the thread of highest priority that waits for it once the
+    holder has run ``interval_s`` (or blocks sooner): the loop then waits at most
+    that long for a lower thread of its process (:data:`REALTIME_SWITCH_INTERVAL_S`).
+    """
+    sys.setswitchinterval(interval_s)
 
 
 def make_current_thread_normal() -> None:

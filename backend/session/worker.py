@@ -55,6 +55,7 @@ from hardware.realtime import (
     make_current_thread_realtime,
     pin_process_to_cpu,
     promote_zenoh_threads,
+    shorten_gil_switch_interval,
     set_process_cpus,
     thread_ids,
 )
@@ -102,6 +103,7 @@ def _worker_main(conn: Connection, zenoh_connect: tuple[str, ...]) -> None:
     The pipe closing means the web process died: the worker ends.
     """
     logging.basicConfig(level=logging.INFO, format="%(asctime)s session-worker %(levelname)s %(message)s")
+    shorten_gil_switch_interval()  # the loop thread shares the GIL with the telemetry thread and Zenoh's callbacks
     cpus = allowed_cpus()
     # Opened once, before any session: a new Zenoh peer makes every peer of the
     # mesh (devices, running workers) open a link to it, which a running session

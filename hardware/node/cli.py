@@ -19,7 +19,7 @@ from hardware.node.runtime import DeviceNode
 from hardware.phases import choose_phases
 from hardware.profiles import load_rig_profile
 from hardware.protocol.keys import DEFAULT_SITE
-from hardware.realtime import choose_cpu, pin_process_to_cpu
+from hardware.realtime import choose_cpu, pin_process_to_cpu, shorten_gil_switch_interval
 from hardware.signals import set_on_signals
 from hardware.zenoh_config import DEFAULT_ROUTER_ENDPOINT, TlsFiles, make_config, tls_from_env
 
@@ -160,6 +160,7 @@ def run(args: argparse.Namespace) -> int:
         raise SystemExit(f"rehab device: {exc}") from None
     done = threading.Event()
     set_on_signals(done)
+    shorten_gil_switch_interval()  # the loop thread shares the GIL with Zenoh's callbacks (commands, queries)
     node.start()
     print(f"device {args.site}/{args.device_id} ({args.kind}) running, period {period_s * 1e3:.1f} ms", flush=True)
     done.wait()
