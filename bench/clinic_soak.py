@@ -254,7 +254,7 @@ QUIET_FLOOR_P99_MS = 0.3
 
 def _floor_during(floor: list[dict], from_s: float, to_s: float) -> float | None:
     """The highest window p99 [ms], over every CPU, of the floor windows that overlap
-    [``from_s``, ``to_s``] (monotonic clock); None if no whole window does."""
+    [``from_s``, ``to_s``] (monotonic clock); None if none does."""
     worst = None
     for cpu in floor:
         origin, width = cpu.get("windows_from_monotonic_s"), cpu.get("window_s")

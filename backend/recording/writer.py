@@ -801,9 +801,10 @@ class RecorderThread:
     a chunk is about half a millisecond).  A real-time thread of the same
     process waiting for the GIL gets it after at most the interpreter's switch
     interval, 5 ms by default: a process that runs a 1 kHz loop next to a
-    recorder should shorten it (:func:`hardware.realtime.shorten_gil_switch_interval`,
-    0.2 ms, as the session worker and the device node do).  Items still queued when the process is killed are lost with
-    it (normally a few frames: the thread keeps up at over ten times 1 kHz).
+    recorder should shorten it to 0.2 ms, as the session worker and the device
+    node do (:func:`hardware.realtime.shorten_gil_switch_interval`).  Items
+    still queued when the process is killed are lost with it (normally a few
+    frames: the thread keeps up at over ten times 1 kHz).
 
     Attributes
     ----------
