@@ -22,7 +22,9 @@ at normal priority. It prints, per device kind and overall:
   late a thread above all of ours wakes), which no session's period error beats:
   on these shared VMs it changes by the minute, and steal does not always show it;
 * per session (``sessions``): its life on the day's clock, its period error's
-  p99 and the floor's worst 30 s window while it ran; and, beside the day's
+  p99, the floor's worst 30 s window while it ran and the most steal of one
+  CPU in one such window (the host's slices of running work, which the
+  floor's wake-ups miss); and, beside the day's
   figures, the same per kind over the sessions whose whole life met a quiet
   floor (``on_a_quiet_floor``, window p99 under :data:`QUIET_FLOOR_P99_MS`):
   they tell our loops' share from the host's. ``meets_targets`` judges the
@@ -252,15 +254,16 @@ class _Windows:
 QUIET_FLOOR_P99_MS = 0.3
 
 
-def _floor_during(floor: list[dict], from_s: float, to_s: float) -> float | None:
-    """The highest window p99 [ms], over every CPU, of the floor windows that overlap
+def _floor_during(floor: list[dict], from_s: float, to_s: float, figure: str = "window_p99_ms") -> float | None:
+    """The highest window p99 [ms] (or other per-window ``figure``, such as
+    ``window_steal_ms``), over every CPU, of the floor windows that overlap
     [``from_s``, ``to_s``] (monotonic clock); None if none does."""
     worst = None
     for cpu in floor:
         origin, width = cpu.get("windows_from_monotonic_s"), cpu.get("window_s")
         if origin is None or not width:
             continue
-        for i, p99_ms in enumerate(cpu.get("window_p99_ms", [])):
+        for i, p99_ms in enumerate(cpu.get(figure, [])):
             lo = origin + i * width
             if lo < to_s and lo + width > from_s:
                 worst = p99_ms if worst is None else max(worst, p99_ms)
@@ -269,7 +272,9 @@ def _floor_during(floor: list[dict], from_s: float, to_s: float) -> float | None
 
 def _session_figures(session: dict, read: dict, floor: list[dict], day_start: float) -> dict:
     """One session's line of the results: its life on the day's clock, its period error's p99
-    and the machine's floor while it ran (the worst 30 s window's p99 on any CPU)."""
+    and the machine's floor while it ran (the worst 30 s window's p99 on any CPU, and the
+    most CPU time the host took from one CPU in one window: steal shows the stalls of
+    running work that the floor's wake-ups miss)."""
     p99_s = read["stats"].get("period_error_p99_s")
     return {
         "device_id": session["device_id"],
@@ -279,6 +284,7 @@ def _session_figures(session: dict, read: dict, floor: list[dict], day_start: fl
         "state": read["state"],
         "period_error_p99_percent_of_period": None if p99_s is None else round(100.0 * p99_s / read["period_s"], 2),
         "floor_p99_ms_worst_window": _floor_during(floor, session["from"], session["to"]),
+        "steal_ms_worst_window": _floor_during(floor, session["from"], session["to"], "window_steal_ms"),
     }
 
 

@@ -24,14 +24,34 @@ from hardware.phases import next_tick_s
 from hardware.realtime import LOOP_PRIORITY, make_current_thread_realtime, pin_process_to_cpu
 from hardware.signals import set_on_signals
 
-__all__ = ["PROBE_PRIORITY", "probe", "main"]
+__all__ = ["PROBE_PRIORITY", "cpu_steal_ms", "probe", "main"]
 
 #: Above every loop (LOOP_PRIORITY) so that none of ours can delay it.
 PROBE_PRIORITY = LOOP_PRIORITY + 10
 LATE_S = 0.001  # a wake-up later than this costs a 10 ms loop a tenth of its period
 
 
-def probe(period_s: float, stop: threading.Event, window_s: float = 30.0) -> dict:
+def cpu_steal_ms(cpu: int | None) -> float | None:
+    """The CPU time the host took from ``cpu`` since boot [ms] (``/proc/stat``), or None.
+
+    Steal counts the time a vCPU wanted to run and the host ran something else,
+    whether it was waking a thread or running one: the stalls of running work
+    that a wake-up probe does not see (docs/ARCHITECTURE.md).
+    """
+    if cpu is None:
+        return None
+    try:
+        with open("/proc/stat") as f:
+            for line in f:
+                fields = line.split()
+                if fields[0] == f"cpu{cpu}":
+                    return int(fields[8]) * 1e3 / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
+
+
+def probe(period_s: float, stop: threading.Event, window_s: float = 30.0, cpu: int | None = None) -> dict:
     """Wake every ``period_s`` until ``stop`` is set; the lateness figures [ms].
 
     Returns
@@ -43,11 +63,14 @@ def probe(period_s: float, stop: threading.Event, window_s: float = 30.0) -> dic
         short by the stop), and ``windows_from_monotonic_s``: when the first
         window began on the monotonic clock (one clock for every process of the
         machine), so that another process can tell which windows its own events
-        fell in.
+        fell in; with ``cpu``, also ``window_steal_ms``: the CPU steal of that
+        CPU in each window (:func:`cpu_steal_ms`).
     """
     realtime = make_current_thread_realtime(PROBE_PRIORITY)
     whole, window = DurationHistogram(max_s=0.2), DurationHistogram(max_s=0.2)
     windows: list[float] = []
+    steals: list[float] = []
+    steal_at = cpu_steal_ms(cpu)
     late = 0
     next_t = time.monotonic() + period_s
     first_window_s = next_t
@@ -64,10 +87,12 @@ def probe(period_s: float, stop: threading.Event, window_s: float = 30.0) -> dic
         next_t = next_tick_s(max(time.monotonic(), next_t + period_s), period_s, next_t % period_s)
         if next_t >= window_end:
             windows.append(round(window.percentile_s(99) * 1e3, 2))
+            steal_at = _add_steal(steals, steal_at, cpu)
             window = DurationHistogram(max_s=0.2)
             window_end += window_s
     if window.count:  # the last window, cut short by the stop
         windows.append(round(window.percentile_s(99) * 1e3, 2))
+        _add_steal(steals, steal_at, cpu)
     n = whole.count
     return {
         "realtime": realtime,
@@ -79,7 +104,16 @@ def probe(period_s: float, stop: threading.Event, window_s: float = 30.0) -> dic
         "window_s": window_s,
         "window_p99_ms": windows,
         "windows_from_monotonic_s": round(first_window_s, 4),
+        **({"window_steal_ms": steals} if steal_at is not None else {}),
     }
+
+
+def _add_steal(steals: list[float], steal_at: float | None, cpu: int | None) -> float | None:
+    """Append the steal since ``steal_at`` to ``steals``; the steal now."""
+    now = cpu_steal_ms(cpu)
+    if now is not None and steal_at is not None:
+        steals.append(round(now - steal_at, 1))
+    return now
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -94,7 +128,8 @@ def main(argv: list[str] | None = None) -> int:
     set_on_signals(stop)
     if args.duration_s is not None:
         threading.Timer(args.duration_s, stop.set).start()
-    result = {"cpu": args.cpu if pinned else None, "period_ms": args.period_ms, **probe(args.period_ms * 1e-3, stop)}
+    cpu = args.cpu if pinned else None
+    result = {"cpu": cpu, "period_ms": args.period_ms, **probe(args.period_ms * 1e-3, stop, cpu=cpu)}
     tmp = f"{args.out}.tmp"
     with open(tmp, "w") as f:
         json.dump(result, f)

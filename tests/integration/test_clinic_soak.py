@@ -25,7 +25,8 @@ def test_a_short_clinic_day_faults_no_session(tmp_path):
     # Every session has its line, with the floor of the windows it ran in (the probes run from
     # before the first start, so each session meets at least one window).
     assert len(result["sessions"]) == result["sessions_run"], result["sessions"]
-    assert all(s["floor_p99_ms_worst_window"] is not None for s in result["sessions"]), result["sessions"]
+    assert all(s["floor_p99_ms_worst_window"] is not None and s["steal_ms_worst_window"] is not None
+               for s in result["sessions"]), result["sessions"]
     quiet = result["on_a_quiet_floor"]
     assert quiet["of"] == result["sessions_run"] and 0 <= quiet["sessions"] <= quiet["of"], quiet
 
@@ -38,6 +39,11 @@ def test_a_session_meets_the_floor_windows_it_overlaps_on_every_cpu():
     assert _floor_during(floor, 125.0, 200.0) == 0.9
     assert _floor_during(floor, 300.0, 310.0) is None  # after the last window
     assert _floor_during([{"error": "no figures"}], 101.0, 120.0) is None
+    steal = [{"windows_from_monotonic_s": 100.0, "window_s": 30.0, "window_p99_ms": [0.1, 0.1],
+              "window_steal_ms": [20.0, 50.0]}]
+    assert _floor_during(steal, 101.0, 120.0, "window_steal_ms") == 20.0
+    assert _floor_during(steal, 101.0, 140.0, "window_steal_ms") == 50.0
+    assert _floor_during(floor, 101.0, 120.0, "window_steal_ms") is None  # a probe without the figure
 
 
 def test_only_sessions_on_a_quiet_floor_are_counted_there():
