@@ -263,10 +263,10 @@ def _floor_during(floor: list[dict], from_s: float, to_s: float, figure: str = "
         origin, width = cpu.get("windows_from_monotonic_s"), cpu.get("window_s")
         if origin is None or not width:
             continue
-        for i, p99_ms in enumerate(cpu.get(figure, [])):
+        for i, value in enumerate(cpu.get(figure, [])):
             lo = origin + i * width
             if lo < to_s and lo + width > from_s:
-                worst = p99_ms if worst is None else max(worst, p99_ms)
+                worst = value if worst is None else max(worst, value)
     return worst
 
 

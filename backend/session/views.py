@@ -314,9 +314,7 @@ class _Fanout:
             texts = [json.dumps({"type": "telemetry", "samples": self.buffer.columns(rows[i : i + MAX_SAMPLES_PER_MESSAGE])})
                      for i in range(0, len(rows), MAX_SAMPLES_PER_MESSAGE)]
             if len(texts) == 1:  # a new viewer's 10 s backlog is its own: not kept
-                self._texts[key] = texts
-                while len(self._texts) > self.CACHE_READS:
-                    del self._texts[next(iter(self._texts))]
+                _remember(self._texts, key, texts, self.CACHE_READS)
         for text in texts:
             await websocket.send_text(text)
             if len(texts) > 1:
@@ -345,8 +343,8 @@ class _Fanout:
         key = (self.status_round, state)
         text = self._status_texts.get(key)
         if text is None:
-            text = json.dumps({"type": "session", "session": session.read().model_dump(mode="json")})
-            _remember(self._status_texts, key, text, self.CACHE_READS)
+            message = {"type": "session", "session": session.read().model_dump(mode="json")}
+            text = _remember(self._status_texts, key, json.dumps(message), self.CACHE_READS)
         return text
 
 
